@@ -1,0 +1,19 @@
+# The jamming workflow: packings -> rigidity -> force volume, local pressure ->
+# angoricity -> fits -> figures and report. Rules are thin; the science is in
+# src/jamming. Run `make figures` (default scene) or see README.md.
+
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "config.yaml"
+
+
+include: "workflow/rules/common.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        ALL_TARGETS,

@@ -1,0 +1,20 @@
+# The default scene: small, every figure, minutes on a 2-core laptop (`make figures`).
+scene: default
+seeds: [0, 1, 2, 3]
+systems:
+  - {d: 2, N: 128}
+  - {d: 2, N: 256}
+  - {d: 3, N: 128}
+  - {d: 3, N: 256}
+packing:
+  P_start: 1.0e-2
+  P_max: 1.0e-1
+  n_per_decade: 20
+localpressure:
+  m: 20
+  n_clusters: 1000
+forcevolume:
+  max_delta_z: 40
+  exact_max_delta_z: 6
+figures:
+  main_system: {d: 3, N: 256}

@@ -1,0 +1,156 @@
+"""Scene configuration: schema validation with defaults, and the cross-key checks.
+
+The Snakefile calls :func:`load_scene` semantics through snakemake's own ``validate``
+(defaults filled in from ``workflow/schemas/config.schema.yaml``) and then
+:func:`check_scene`; the CLI and tests call :func:`validate_scene`, which does both.
+A bad value stops everything before any job starts, with a message that names the key,
+the value and what was allowed.
+
+This module must not run any stage.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+SCHEMA_PATH = Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
+
+# Packing fractions near jamming (SCIENCE.md section 2), used to size the box.
+PHI_JAMMING = {2: 0.84, 3: 0.64, 4: 0.46, 5: 0.31, 6: 0.20, 7: 0.13, 8: 0.078}
+
+
+class ConfigError(ValueError):
+    """A scene configuration value is missing, of the wrong type or out of range."""
+
+
+def mean_particle_volume(d: int) -> float:
+    """Mean particle volume in the scene's units: diameter 1 (d >= 3); 50:50 of 1 and 1.4 (d = 2)."""
+    unit_ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+    if d == 2:
+        return unit_ball * 0.5 * (0.5**2 + 0.7**2)
+    return unit_ball * 0.5**d
+
+
+def box_length_estimate(d: int, n: int) -> float:
+    """Box side at the jamming density, L = (N Vp / phi_J)^(1/d)."""
+    return (n * mean_particle_volume(d) / PHI_JAMMING[d]) ** (1.0 / d)
+
+
+def _schema() -> dict:
+    return yaml.safe_load(SCHEMA_PATH.read_text())
+
+
+def _path(error) -> str:
+    parts = [str(p) for p in error.absolute_path]
+    return ".".join(parts) if parts else "(top level)"
+
+
+def apply_schema(config: Mapping[str, Any]) -> dict:
+    """Validate against the JSON schema and fill in defaults (like snakemake's validate)."""
+    import jsonschema
+
+    config = copy.deepcopy(dict(config))
+    schema = _schema()
+    validator_cls = jsonschema.validators.validator_for(schema)
+
+    def fill_defaults(validator, properties, instance, schema_):
+        if isinstance(instance, dict):
+            for key, sub in properties.items():
+                if "default" in sub and key not in instance:
+                    instance[key] = copy.deepcopy(sub["default"])
+        yield from validator_cls.VALIDATORS["properties"](validator, properties, instance, schema_)
+
+    filling = jsonschema.validators.extend(validator_cls, {"properties": fill_defaults})
+    errors = sorted(filling(schema).iter_errors(config), key=lambda e: list(e.absolute_path))
+    if errors:
+        first = errors[0]
+        raise ConfigError(f"config key '{_path(first)}': {first.message}")
+    return config
+
+
+def check_scene(config: Mapping[str, Any]) -> None:
+    """Checks that relate several keys; raises ConfigError naming the key and the value."""
+    m = config["localpressure"]["m"]
+    seen = set()
+    for index, system in enumerate(config["systems"]):
+        d, n = system["d"], system["N"]
+        key = f"systems[{index}]"
+        if (d, n) in seen:
+            raise ConfigError(f"config key '{key}': (d={d}, N={n}) is listed twice")
+        seen.add((d, n))
+        if n < d + 2:
+            raise ConfigError(f"config key '{key}.N': N={n} is too small for d={d} (expected N >= d + 2)")
+        if m >= n:
+            raise ConfigError(
+                f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
+                f" (a cluster is a particle and its m nearest neighbours; expected m <= N - 1)"
+            )
+        box = box_length_estimate(d, n)
+        largest = 1.4 if d == 2 else 1.0
+        if box <= 2 * largest:
+            raise ConfigError(
+                f"config key '{key}.N': N={n} gives a box of side {box:.2f} in d={d}, too small for"
+                f" particles of diameter {largest} (expected a box wider than {2 * largest};"
+                f" use N >= {math.ceil(PHI_JAMMING[d] * (2 * largest) ** d / mean_particle_volume(d)) + 1})"
+            )
+    pk = config["packing"]
+    if not pk["P_floor"] < pk["P_start"] < pk["P_max"]:
+        raise ConfigError(
+            "config keys 'packing.P_floor', 'packing.P_start', 'packing.P_max': expected"
+            f" P_floor < P_start < P_max, got {pk['P_floor']:g}, {pk['P_start']:g}, {pk['P_max']:g}"
+        )
+    ang = config["angoricity"]
+    if ang["main_estimator"] not in ang["estimators"]:
+        raise ConfigError(
+            f"config key 'angoricity.main_estimator': {ang['main_estimator']!r} is not one of"
+            f" angoricity.estimators {ang['estimators']}"
+        )
+    if ang["fit_P_min"] is not None and not ang["fit_P_min"] < ang["fit_P_max"]:
+        raise ConfigError(
+            "config keys 'angoricity.fit_P_min', 'angoricity.fit_P_max': expected fit_P_min <"
+            f" fit_P_max, got {ang['fit_P_min']:g} and {ang['fit_P_max']:g}"
+        )
+    fv = config["forcevolume"]
+    if fv["exact_max_delta_z"] > fv["max_delta_z"]:
+        raise ConfigError(
+            "config key 'forcevolume.exact_max_delta_z': expected at most forcevolume.max_delta_z"
+            f"={fv['max_delta_z']}, got {fv['exact_max_delta_z']}"
+        )
+    if config["rigidity"]["sss_max_delta_z"] < fv["max_delta_z"]:
+        raise ConfigError(
+            "config key 'rigidity.sss_max_delta_z': the force volume needs the SSS basis up to"
+            f" forcevolume.max_delta_z={fv['max_delta_z']}, got {config['rigidity']['sss_max_delta_z']}"
+        )
+    main = config["figures"].get("main_system")
+    if main is not None and (main["d"], main["N"]) not in seen:
+        raise ConfigError(
+            f"config key 'figures.main_system': (d={main['d']}, N={main['N']}) is not one of the"
+            f" scene's systems {sorted(seen)}"
+        )
+
+
+def validate_scene(config: Mapping[str, Any]) -> dict:
+    """Schema validation with defaults, then the cross-key checks; returns the full config."""
+    full = apply_schema(config)
+    if "main_system" not in full["figures"]:
+        first = full["systems"][0]
+        full["figures"]["main_system"] = {"d": first["d"], "N": first["N"]}
+    check_scene(full)
+    return full
+
+
+def load_scene(path: str | Path) -> dict:
+    """Read a scene YAML file and validate it."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: expected a YAML mapping at the top level")
+    return validate_scene(raw)

@@ -1,0 +1,46 @@
+# Shared set-up of every stage: config validation (defaults from the JSON schema,
+# then the cross-key checks), the scene's wildcards, and the list of final targets
+# that each stage's .smk extends.
+
+import os
+
+from jamming.config import ConfigError, validate_scene
+from jamming.io import config_hash
+
+try:
+    _validated = validate_scene(config)
+except ConfigError as error:
+    raise WorkflowError(f"invalid configuration: {error}") from None
+config.clear()
+config.update(_validated)
+
+CONFIG_HASH = config_hash(config)
+SEEDS = list(config["seeds"])
+SYSTEMS = [(s["d"], s["N"]) for s in config["systems"]]
+ENV = "../../envs/jamming.yaml"
+
+# Numba's on-disk cache can race between parallel jobs; give each run its own.
+os.environ.setdefault("NUMBA_CACHE_DIR", os.path.abspath(".snakemake/numba_cache"))
+
+# Final targets; each stage's .smk appends what `rule all` must produce.
+ALL_TARGETS = []
+
+
+wildcard_constraints:
+    d=r"\d+",
+    N=r"\d+",
+    seed=r"\d+",
+
+
+def series_files(stage, ext, systems=None):
+    """One file per (d, N, seed) of the scene, e.g. results/packings/d3/N256/seed0.h5."""
+    return [
+        f"results/{stage}/d{d}/N{n}/seed{seed}.{ext}"
+        for d, n in (systems or SYSTEMS)
+        for seed in SEEDS
+    ]
+
+
+def system_files(stage, ext, systems=None):
+    """One file per (d, N) of the scene, e.g. results/angoricity/d3/N256.csv."""
+    return [f"results/{stage}/d{d}/N{n}.{ext}" for d, n in (systems or SYSTEMS)]
