@@ -1,0 +1,58 @@
+# The two commands of the README:
+#   make figures   build .venv from envs/, run the default scene, write the report
+#   make test      build .venv from envs/, then tests, lint, format check, dry runs
+# Everything else here is a helper of those two or a benchmark.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+CORES ?= 2
+SCENES := config.yaml configs/ci.yaml configs/paper.yaml
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+export MPLBACKEND := Agg
+
+.PHONY: figures test test-fast lint format-check dryrun report bench bench-quick clean venv
+
+venv: $(STAMP)
+
+$(STAMP): envs/requirements.txt pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet -r envs/requirements.txt
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+figures: $(STAMP)
+	$(BIN)/snakemake --cores $(CORES) --configfile config.yaml
+	$(BIN)/snakemake --cores 1 --configfile config.yaml --report results/report.html
+
+report: $(STAMP)
+	$(BIN)/snakemake --cores 1 --configfile config.yaml --report results/report.html
+
+test: $(STAMP) lint format-check dryrun
+	$(BIN)/python -m pytest -n $(CORES) --timeout 900
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -n $(CORES) -m "not slow and not cluster"
+
+lint: $(STAMP)
+	$(BIN)/snakemake --lint --configfile configs/ci.yaml
+
+format-check: $(STAMP)
+	$(BIN)/snakefmt --check Snakefile workflow/rules
+
+dryrun: $(STAMP)
+	set -e; for scene in $(SCENES); do \
+	  echo "dry run: $$scene"; \
+	  $(BIN)/snakemake -n --quiet rules --configfile $$scene; \
+	  $(BIN)/snakemake -n --quiet rules --configfile $$scene --workflow-profile profiles/slurm; \
+	done
+
+bench-quick: $(STAMP)
+	set -e; for b in benchmarks/bench_*.py; do $(BIN)/python $$b --quick; done
+
+bench: $(STAMP)
+	set -e; for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
+
+clean:
+	rm -rf results .snakemake .numba_cache logs

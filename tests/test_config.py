@@ -1,0 +1,101 @@
+"""Scene configuration: defaults from the schema, and every kind of bad value refused."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+
+import pytest
+import yaml
+
+from jamming.config import ConfigError, box_length_estimate, load_scene, mean_particle_volume, validate_scene
+
+MINIMAL = {"systems": [{"d": 3, "N": 64}]}
+
+
+def test_defaults_are_filled_in():
+    full = validate_scene(MINIMAL)
+    assert full["packing"]["P_start"] == 1e-2
+    assert full["packing"]["n_per_decade"] == 100
+    assert full["packing"]["P_tolerance"] == 1e-5
+    assert full["localpressure"]["m"] == 50
+    assert full["seeds"] == [0, 1, 2, 3]
+    assert full["figures"]["main_system"] == {"d": 3, "N": 64}
+
+
+@pytest.mark.parametrize("path", ["config.yaml", "configs/ci.yaml", "configs/paper.yaml"])
+def test_every_scene_is_valid(repo, path):
+    full = load_scene(repo / path)
+    assert full["systems"]
+
+
+def test_paper_scene_has_the_papers_scale(repo):
+    full = load_scene(repo / "configs/paper.yaml")
+    assert {(s["d"], s["N"]) for s in full["systems"]} == {
+        (d, n) for d in (2, 3, 4, 5) for n in (256, 1024, 4096)
+    }
+    assert full["packing"]["n_per_decade"] == 100
+    assert full["localpressure"]["m"] == 50
+
+
+def test_mean_particle_volume_closed_forms():
+    import math
+
+    assert mean_particle_volume(3) == pytest.approx(math.pi / 6, rel=1e-15)
+    assert mean_particle_volume(4) == pytest.approx(math.pi**2 / 32, rel=1e-15)
+    # 2D 50:50 of diameters 1 and 1.4: (pi/4)(1 + 1.96)/2
+    assert mean_particle_volume(2) == pytest.approx(math.pi / 4 * 1.48, rel=1e-15)
+    # Box of N particles at phi_J: N Vp / L^d = phi_J
+    assert 256 * mean_particle_volume(5) / box_length_estimate(5, 256) ** 5 == pytest.approx(0.31)
+
+
+def _with(**changes):
+    cfg = copy.deepcopy(MINIMAL)
+    for dotted, value in changes.items():
+        node = cfg
+        *head, last = dotted.split("__")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return cfg
+
+
+BAD = [
+    ("d below range", {"systems": [{"d": 1, "N": 64}]}, "systems.0.d"),
+    ("d above range", {"systems": [{"d": 9, "N": 64}]}, "systems.0.d"),
+    ("N too small for m", _with(localpressure__m=64), "localpressure.m"),
+    ("N too small for the box", {"systems": [{"d": 5, "N": 20}], "localpressure": {"m": 5}}, "systems[0].N"),
+    ("negative pressure", _with(packing__P_start=-1e-2), "packing.P_start"),
+    ("zero pressure", _with(packing__P_max=0), "packing.P_max"),
+    ("unordered pressures", _with(packing__P_start=0.5, packing__P_max=0.1), "P_start < P_max"),
+    ("n_per_decade zero", _with(packing__n_per_decade=0), "packing.n_per_decade"),
+    ("unknown top-level key", _with(colour="red"), "Additional properties"),
+    ("unknown nested key", _with(packing__stepz=3), "stepz"),
+    ("no systems", {"seeds": [0]}, "systems"),
+    ("duplicate system", {"systems": [{"d": 3, "N": 64}, {"d": 3, "N": 64}]}, "listed twice"),
+    ("unknown estimator", _with(angoricity__estimators=["magic"]), "angoricity.estimators.0"),
+    ("main system not in scene", _with(figures__main_system={"d": 2, "N": 64}), "figures.main_system"),
+    ("tolerance too loose", _with(packing__P_tolerance=0.5), "packing.P_tolerance"),
+]
+
+
+@pytest.mark.parametrize("name,cfg,expected", BAD, ids=[b[0] for b in BAD])
+def test_bad_values_are_refused_with_the_key_named(name, cfg, expected):
+    with pytest.raises(ConfigError) as info:
+        validate_scene(cfg)
+    assert expected in str(info.value)
+
+
+def test_snakemake_refuses_a_bad_config_before_any_job(tmp_path, repo, snakemake_bin):
+    bad = copy.deepcopy(MINIMAL)
+    bad["systems"][0]["d"] = 1
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(bad))
+    run = subprocess.run(
+        [str(snakemake_bin), "-s", str(repo / "Snakefile"), "--configfile", str(path), "-n"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+    )
+    assert run.returncode != 0
+    output = run.stdout + run.stderr
+    assert "invalid configuration" in output and "systems.0.d" in output
+    assert not (tmp_path / "results").exists()

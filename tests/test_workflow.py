@@ -1,0 +1,53 @@
+"""The workflow as a user runs it: dry runs of every scene, and the tiny scene end to end."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import h5py
+import pytest
+
+SCENES = ["config.yaml", "configs/ci.yaml", "configs/paper.yaml"]
+
+
+def _snakemake(snakemake_bin, repo, cwd, *args, timeout=600):
+    return subprocess.run(
+        [str(snakemake_bin), "-s", str(repo / "Snakefile"), *args],
+        cwd=cwd, capture_output=True, text=True, timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_dry_run_of_every_scene(tmp_path, repo, snakemake_bin, scene):
+    run = _snakemake(snakemake_bin, repo, tmp_path, "-n", "--configfile", str(repo / scene))
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_plain_run_is_local_not_slurm(tmp_path, repo, snakemake_bin):
+    run = _snakemake(snakemake_bin, repo, tmp_path, "-n", "--configfile", str(repo / "configs/ci.yaml"))
+    assert run.returncode == 0
+    assert "slurm" not in (run.stdout + run.stderr).lower()
+
+
+@pytest.mark.workflow
+@pytest.mark.slow
+def test_ci_scene_end_to_end(tmp_path, repo, snakemake_bin):
+    """Every target of the tiny scene is produced and carries provenance."""
+    run = _snakemake(
+        snakemake_bin, repo, tmp_path, "--cores", "2", "--configfile", str(repo / "configs/ci.yaml"),
+        timeout=1200,
+    )
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]
+    results = tmp_path / "results"
+    produced = [p for p in results.rglob("*") if p.is_file()]
+    assert produced, "the ci scene produced no files"
+    for path in produced:
+        if path.suffix == ".h5":
+            with h5py.File(path) as f:
+                assert f.attrs["provenance_git_commit"], path
+                assert f.attrs["provenance_config_hash"], path
+        elif path.suffix == ".csv":
+            head = path.read_text().splitlines()[:12]
+            assert any(line.startswith("# config_hash:") for line in head), path
+    shutil.rmtree(results)
