@@ -15,6 +15,13 @@ if not workflow.overwrite_configfiles:
 
 
 include: "workflow/rules/common.smk"
+include: "workflow/rules/packings.smk"
+include: "workflow/rules/rigidity.smk"
+include: "workflow/rules/localpressure.smk"
+include: "workflow/rules/angoricity.smk"
+include: "workflow/rules/scaling.smk"
+include: "workflow/rules/figures.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:

@@ -19,3 +19,6 @@ forcevolume:
   n_particles: 200
 angoricity:
   n_bootstrap: 20
+scaling:
+  B_min_PN2: 3
+  n_bootstrap: 20

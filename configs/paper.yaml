@@ -37,3 +37,5 @@ angoricity:
   n_bootstrap: 1000
 figures:
   main_system: {d: 3, N: 1024}
+scaling:
+  n_bootstrap: 1000

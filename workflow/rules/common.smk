@@ -44,3 +44,33 @@ def series_files(stage, ext, systems=None):
 def system_files(stage, ext, systems=None):
     """One file per (d, N) of the scene, e.g. results/angoricity/d3/N256.csv."""
     return [f"results/{stage}/d{d}/N{n}.{ext}" for d, n in (systems or SYSTEMS)]
+
+
+# Cluster sizing (profiles/slurm, docs/readme/cluster.md): per-job memory and walltime
+# from jamming.cluster, growing with the job's (d, N) and with the retry attempt. Use in
+# a rule as `resources: mem_mb=mem_mb_for("<stage>"), runtime=runtime_for("<stage>")`;
+# rules without d/N wildcards are sized for the scene's largest system.
+def _job_system(wildcards):
+    if hasattr(wildcards, "d") and hasattr(wildcards, "N"):
+        return int(wildcards.d), int(wildcards.N)
+    return max(SYSTEMS, key=lambda system: system[0] * system[1])
+
+
+def mem_mb_for(stage):
+    """resources: mem_mb of a `stage` job, MB (jamming.cluster.mem_mb)."""
+    from jamming.cluster import mem_mb
+
+    def mem_mb_of_job(wildcards, attempt):
+        return mem_mb(stage, *_job_system(wildcards), attempt=attempt)
+
+    return mem_mb_of_job
+
+
+def runtime_for(stage):
+    """resources: runtime of a `stage` job, minutes (jamming.cluster.runtime_minutes)."""
+    from jamming.cluster import runtime_minutes
+
+    def runtime_of_job(wildcards, attempt):
+        return runtime_minutes(stage, *_job_system(wildcards), config, attempt=attempt)
+
+    return runtime_of_job

@@ -73,6 +73,14 @@ properties:
         minimum: 1
         default: 30
         description: Secant density adjustments allowed per ladder step.
+      max_fire_iterations:
+        type: integer
+        minimum: 1
+        default: 2000000
+        description: >
+          FIRE iteration budget of one minimisation (all retries together); a step that
+          exceeds it stops the series with an error naming d, N, seed, target P and the
+          residual reached.
   figure1:
     type: object
     additionalProperties: false
@@ -136,7 +144,15 @@ properties:
         type: integer
         minimum: 10
         default: 2000
-        description: Clusters sampled per packing.
+        description: >
+          Clusters sampled per packing (distinct seeding particles while n_clusters <= N,
+          drawn with replacement beyond; a packing has only N distinct clusters).
+      reference_k:
+        type: integer
+        default: 0
+        description: >
+          Ladder step whose packing fraction is kappa, the one constant of the series in
+          Pi = kappa G / (d (m + 1)) (0 = P_start; the nearest step if absent).
   angoricity:
     type: object
     additionalProperties: false
@@ -171,6 +187,34 @@ properties:
         minimum: 10
         default: 200
         description: Bootstrap replicates over whole series (seeds).
+  scaling:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Fit ranges and bootstrap of the scaling stage (results/tables/summary.csv).
+    properties:
+      B_min_PN2:
+        type: number
+        exclusiveMinimum: 0
+        default: 10
+        description: >
+          Fit Delta Z = B N sqrt(P) over the ladder steps with P N^2 >= this (the scaling
+          regime P N^2 >> 1; below it Delta Z is O(1)).
+      fv_delta_z_min:
+        type: integer
+        minimum: 0
+        default: 1
+        description: Smallest Delta Z of the V_f = C gamma^(Delta Z) fit (Delta Z = 0 has V_f = 1 exactly).
+      fv_delta_z_max:
+        type: [integer, "null"]
+        minimum: 1
+        default: null
+        description: Largest Delta Z of the V_f fit (null = every Delta Z with a force volume).
+      n_bootstrap:
+        type: integer
+        minimum: 0
+        default: 200
+        description: Bootstrap replicates over whole series (seeds) for every fitted constant.
   figures:
     type: object
     additionalProperties: false

@@ -1,0 +1,46 @@
+# SLURM execution profile of the jamming workflow (snakemake-executor-plugin-slurm).
+# Opt in explicitly; a plain `snakemake` stays local (this folder is not picked up on
+# its own: Snakemake only reads profiles/default or a --workflow-profile it is given):
+#
+#   snakemake --workflow-profile profiles/slurm --configfile configs/paper.yaml \
+#       --default-resources slurm_account=<account> slurm_partition=<partition>
+#
+# No account or partition is named here: they belong to you, in your own profile
+# (~/.config/snakemake/<name>/config.yaml, used with --profile <name>) or on the
+# command line as above. See docs/readme/cluster.md (README, "Cluster").
+#
+# Per-job mem_mb, runtime (minutes) and threads come from the rules themselves
+# (workflow/rules/*.smk; the scaling helpers are in workflow/rules/common.smk): they
+# grow with N and d, and with the attempt number, so a retried job asks for more.
+# The values below are only the fallback for a rule that declares nothing.
+
+executor: slurm
+# Jobs queued or running at once (the paper scene has ~1000 jobs; see cluster.md).
+jobs: 200
+max-jobs-per-second: 5
+max-status-checks-per-second: 1
+seconds-between-status-checks: 30
+# Shared file systems can show a finished job's output late.
+latency-wait: 60
+
+# Fault tolerance. A failed or timed-out job is resubmitted twice (with more runtime
+# and memory: the rules scale both with `attempt`); a ladder job resumes from its
+# checkpoint `<output>.partial.h5`, so finished steps are kept. `slurm-requeue` lets
+# SLURM itself requeue jobs hit by a node failure or preemption. After an interrupted
+# Snakemake run, outputs it had marked incomplete are recomputed, not trusted.
+retries: 2
+rerun-incomplete: true
+keep-going: true
+slurm-requeue: true
+
+# Job status from squeue, which works without an accounting database (sacct needs
+# slurmdbd). Needs MinJobAge (slurm.conf, default 300 s) above ~3 status intervals;
+# on a cluster with accounting, `--slurm-status-command sacct` gives failure reasons.
+slurm-status-command: squeue
+
+printshellcmds: true
+show-failed-logs: true
+
+default-resources:
+  mem_mb: 2000
+  runtime: 60

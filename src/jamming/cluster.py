@@ -1,0 +1,199 @@
+"""What each workflow job asks a cluster for: memory, walltime, and a scene's total cost.
+
+The workflow's rules call these estimates (through the helpers in
+``workflow/rules/common.smk``) for their ``resources:``, so that with the SLURM profile
+(``profiles/slurm``) a job of a big (d, N) asks for more than a tiny one, and a retried
+job (attempt 2, 3, ...) asks for more again. A job that still runs into the walltime is
+not lost: the long stages checkpoint and resume, so the retry continues.
+
+The cost of a per-series job is (number of ladder steps it handles) x (seconds per step),
+with seconds per step = ``t0 * (N / 256) ** n_exponent * d_factor ** (d - 3)``. The step
+counts follow from the scene and the paper's Delta Z = B(d) N sqrt(P) (the ladder ends
+where Delta Z reaches 0, the force volume runs where Delta Z <= ``max_delta_z``); the
+per-step coefficients are in :data:`STAGE_COSTS` with where each number comes from.
+Requests are the estimate times :data:`SAFETY`, plus a start-up allowance.
+
+This module must not run, read or schedule anything: it is arithmetic on the config.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+#: Delta Z = B(d) N sqrt(P), the paper's thermodynamic-limit fit (d = 2..5).
+B_DELTA_Z = {2: 2.1, 3: 6.0, 4: 12.5, 5: 23.0}
+
+#: Requested walltime and memory = estimate x SAFETY (the estimates are rough).
+SAFETY = 2.0
+
+#: Minutes every job gets on top (Python start-up, Numba compilation, file I/O).
+STARTUP_MINUTES = 5
+
+#: Longest walltime asked for, minutes; a typical cluster limit. Override with the
+#: environment variable JAMMING_MAX_RUNTIME_MIN (e.g. 2880 where 48 h are allowed).
+DEFAULT_MAX_RUNTIME_MIN = 1440
+
+
+@dataclass(frozen=True)
+class StageCost:
+    """Per-step cost model of one stage; ``steps`` is 'ladder', 'small_dz' or 'none'.
+
+    ``t0``: seconds per step at d = 3, N = 256; ``fixed_minutes``: work per job that does
+    not scale with steps; ``mem_base_mb`` + ``mem_per_particle_mb`` x N x d: memory.
+    ``basis`` says where the numbers come from.
+    """
+
+    steps: str
+    t0: float
+    n_exponent: float
+    d_factor: float
+    fixed_minutes: float
+    mem_base_mb: float
+    mem_per_particle_mb: float
+    basis: str
+
+
+STAGE_COSTS: dict[str, StageCost] = {
+    "packings": StageCost(
+        "ladder", 1.0, 1.5, 2.0, 0.0, 1000.0, 0.25,
+        "notes/packings-anchors.md: <~1 s per 2.3 % step at N=256 with Numba, minutes "
+        "per step at N=4096 (FIRE iterations grow ~N^0.5 near jamming); 2x per dimension "
+        "for the neighbour count",
+    ),
+    "rigidity": StageCost(
+        "ladder", 0.5, 1.5, 2.0, 0.0, 1000.0, 0.25,
+        "sparse SuperLU factor of R'^T R' per step (jamming.rigidity), conservative",
+    ),
+    "forcevolume": StageCost(
+        "small_dz", 20.0, 1.0, 1.5, 0.0, 1500.0, 0.1,
+        "notes/forcevolume-methods.md: reduction 1-30 s for 20000 rows, rare-event about "
+        "1-4 s per run at k <= 12 (x n_runs), growing with k and the contact count",
+    ),
+    "localpressure": StageCost(
+        "ladder", 0.2, 1.0, 1.5, 0.0, 1000.0, 0.05,
+        "k-nearest-neighbour clusters per step, linear in N (estimate)",
+    ),
+    "angoricity": StageCost(
+        "none", 0.0, 0.0, 1.0, 20.0, 2000.0, 0.0,
+        "bootstrap over whole series of one (d, N) (estimate)",
+    ),
+    "scaling": StageCost("none", 0.0, 0.0, 1.0, 10.0, 2000.0, 0.0, "fits of tables (estimate)"),
+    "figures": StageCost("none", 0.0, 0.0, 1.0, 10.0, 4000.0, 0.0, "matplotlib (estimate)"),
+}
+
+
+def max_runtime_minutes() -> int:
+    """The walltime cap in minutes (JAMMING_MAX_RUNTIME_MIN or 24 h)."""
+    raw = os.environ.get("JAMMING_MAX_RUNTIME_MIN", "")
+    if not raw:
+        return DEFAULT_MAX_RUNTIME_MIN
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f"JAMMING_MAX_RUNTIME_MIN={raw!r}: expected whole minutes, e.g. 1440") from None
+    if value < STARTUP_MINUTES + 1:
+        raise ValueError(f"JAMMING_MAX_RUNTIME_MIN={value}: expected at least {STARTUP_MINUTES + 1} minutes")
+    return value
+
+
+def _b(d: int) -> float:
+    if d in B_DELTA_Z:
+        return B_DELTA_Z[d]
+    # Beyond the paper's range B roughly doubles per dimension (23/12.5 ~ 1.8).
+    return B_DELTA_Z[5] * 2.0 ** (d - 5)
+
+
+def _check(d: int, N: int) -> None:
+    if int(d) != d or d < 2:
+        raise ValueError(f"d={d!r}: expected an integer dimension >= 2")
+    if int(N) != N or N < 2:
+        raise ValueError(f"N={N!r}: expected an integer number of particles >= 2")
+
+
+def lowest_pressure(d: int, N: int, packing: Mapping[str, Any]) -> float:
+    """Pressure where Delta Z = B N sqrt(P) reaches 1, the expected end of the ladder."""
+    _check(d, N)
+    return max(float(packing.get("P_floor", 1e-12)), (1.0 / (_b(d) * N)) ** 2)
+
+
+def ladder_steps(d: int, N: int, packing: Mapping[str, Any]) -> int:
+    """Expected ladder steps of one series: n_per_decade per decade, P_low .. P_max."""
+    p_low = lowest_pressure(d, N, packing)
+    p_max = float(packing["P_max"])
+    decades = max(0.0, math.log10(p_max / p_low))
+    return int(math.ceil(packing["n_per_decade"] * decades)) + 1
+
+
+def small_delta_z_steps(d: int, N: int, packing: Mapping[str, Any], max_delta_z: int) -> int:
+    """Expected ladder steps with Delta Z <= max_delta_z (where the force volume runs)."""
+    p_low = lowest_pressure(d, N, packing)
+    p_dz = min(float(packing["P_max"]), ((max_delta_z + 1) / (_b(d) * N)) ** 2)
+    decades = max(0.0, math.log10(p_dz / p_low))
+    return min(ladder_steps(d, N, packing), int(math.ceil(packing["n_per_decade"] * decades)) + 1)
+
+
+def _stage(stage: str) -> StageCost:
+    try:
+        return STAGE_COSTS[stage]
+    except KeyError:
+        raise ValueError(f"stage={stage!r}: expected one of {sorted(STAGE_COSTS)}") from None
+
+
+def estimated_minutes(stage: str, d: int, N: int, config: Mapping[str, Any]) -> float:
+    """Expected walltime of one job of ``stage`` for (d, N), minutes, without safety."""
+    cost = _stage(stage)
+    _check(d, N)
+    if cost.steps == "ladder":
+        steps = ladder_steps(d, N, config["packing"])
+    elif cost.steps == "small_dz":
+        max_dz = int(config.get("forcevolume", {}).get("max_delta_z", 40))
+        steps = small_delta_z_steps(d, N, config["packing"], max_dz)
+    else:
+        steps = 0
+    per_step = cost.t0 * (N / 256.0) ** cost.n_exponent * cost.d_factor ** (d - 3)
+    return cost.fixed_minutes + steps * per_step / 60.0
+
+
+def runtime_minutes(stage: str, d: int, N: int, config: Mapping[str, Any], attempt: int = 1) -> int:
+    """Walltime to request, minutes: estimate x SAFETY + start-up, x attempt, capped."""
+    if int(attempt) != attempt or attempt < 1:
+        raise ValueError(f"attempt={attempt!r}: expected 1, 2, ...")
+    want = (STARTUP_MINUTES + SAFETY * estimated_minutes(stage, d, N, config)) * attempt
+    return int(min(max_runtime_minutes(), math.ceil(want)))
+
+
+def mem_mb(stage: str, d: int, N: int, attempt: int = 1) -> int:
+    """Memory to request, MB: base + per particle x N x d, and 50 % more per retry."""
+    if int(attempt) != attempt or attempt < 1:
+        raise ValueError(f"attempt={attempt!r}: expected 1, 2, ...")
+    cost = _stage(stage)
+    _check(d, N)
+    base = cost.mem_base_mb + cost.mem_per_particle_mb * N * d
+    return int(math.ceil(base * (1.0 + 0.5 * (attempt - 1))))
+
+
+def scene_estimate(config: Mapping[str, Any]) -> dict[str, dict[str, float]]:
+    """Jobs, expected core-hours and requested core-hours per stage for a validated scene.
+
+    Per-series stages run once per (d, N, seed), angoricity once per (d, N), scaling and
+    figures once; every job is single-threaded.
+    """
+    systems = [(int(s["d"]), int(s["N"])) for s in config["systems"]]
+    n_seeds = len(config["seeds"])
+    out: dict[str, dict[str, float]] = {}
+    for stage, cost in STAGE_COSTS.items():
+        if cost.steps != "none":
+            runs = [(d, N, n_seeds) for d, N in systems]
+        elif stage == "angoricity":
+            runs = [(d, N, 1) for d, N in systems]
+        else:
+            d, N = max(systems, key=lambda s: s[0] * s[1])
+            runs = [(d, N, 1)]
+        jobs = sum(count for _, _, count in runs)
+        expected = sum(count * estimated_minutes(stage, d, N, config) for d, N, count in runs) / 60
+        requested = sum(count * runtime_minutes(stage, d, N, config) for d, N, count in runs) / 60
+        out[stage] = {"jobs": jobs, "core_hours": expected, "requested_core_hours": requested}
+    return out

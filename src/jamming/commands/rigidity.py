@@ -1,0 +1,59 @@
+"""``jamming rigidity``: rigidity, counting and SSS basis of every step of a packing series.
+
+Reads a ``packing_series`` file (``jamming.ladder.load_series``), writes the
+``rigidity_series`` file of docs/CONTRACTS.md. Argument checks only; the work is in
+``jamming.rigidity``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "rigidity",
+        help="rigidity matrix, Delta Z counting and SSS basis of each ladder step",
+        description=(
+            "For every ladder step of a packing series: contacts among stable particles, the"
+            " rigidity matrix R, the check N_contact - rank(R) = Delta Z + 1, and an orthonormal"
+            " basis of the states of self stress where Delta Z <= --sss-max-delta-z."
+        ),
+    )
+    p.add_argument("packings", type=Path, help="input packing_series HDF5 (results/packings/...)")
+    p.add_argument("output", type=Path, help="output rigidity_series HDF5 (results/rigidity/...)")
+    p.add_argument(
+        "--sss-max-delta-z", type=int, default=40,
+        help="store the SSS basis only for steps with Delta Z up to this (default 40)",
+    )
+    p.add_argument(
+        "--method", choices=["auto", "dense", "sparse"], default="auto",
+        help="dense SVD, sparse factorisation, or auto (dense for small R; default)",
+    )
+    p.add_argument("--no-resume", action="store_true", help="ignore a partial file of an earlier run")
+    p.add_argument("--config-hash", default=None, help="hash of the workflow config (provenance)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the series (provenance)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from jamming.io import provenance
+    from jamming.rigidity import analyze_series
+
+    if args.sss_max_delta_z < 0:
+        raise ValueError(f"--sss-max-delta-z must be >= 0, got {args.sss_max_delta_z}")
+    if not args.packings.exists():
+        raise ValueError(f"{args.packings}: no such packing series file")
+    from jamming.ladder import load_series
+
+    series = load_series(args.packings)
+    record = provenance(
+        args.config_hash, args.seed, source=str(args.packings),
+        sss_max_delta_z=int(args.sss_max_delta_z), method=args.method,
+    )
+    analyze_series(
+        series, args.output, record, args.sss_max_delta_z, method=args.method,
+        resume=not args.no_resume, log=lambda line: print(line, flush=True),
+    )
+    print(f"wrote {args.output}")
+    return 0

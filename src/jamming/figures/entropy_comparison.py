@@ -1,0 +1,63 @@
+"""Entropy from the force volume against entropy from the angoricity, per (d, N).
+
+Both minus ln P (common to both, so the comparison is visible): the line is
+S_ang(P) + c - ln P, the integral of the scaled measured angoricity; filled points are
+S_fv - ln P = ln V_f - Delta Z ln h_f with the fitted h_f_entropy (mean over series per
+ladder step); open points use h_f from P_c instead (each with its own constant c).
+Definitions: docs/readme/figures.md and ``jamming.scaling``.
+
+Reads ``entropy_comparison.csv`` and ``summary.csv`` of the scaling stage; fits nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from jamming.figures import style
+
+
+def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
+    systems = sorted({(int(d), int(n)) for d, n in zip(curves["d"], curves["N"])})
+    if not systems:
+        raise ValueError("no entropy curves to plot (the scaling stage found no angoricity/force-volume overlap)")
+    ncol = min(2, len(systems))
+    nrow = math.ceil(len(systems) / ncol)
+    fig = style.figure(style.COLUMN if ncol == 1 else style.PAGE * 0.75, 1.9 * nrow + 0.2)
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    for ax, (d, N) in zip(axes, systems):
+        mine = curves[(curves["d"] == d) & (curves["N"] == N)]
+        row = summary[(summary["d"] == d) & (summary["N"] == N)]
+        c = style.color(d)
+        ang = mine[mine["source"] == "angoricity"].sort_values("P")
+        ax.plot(ang["P"], ang["S_minus_lnP"], color="black", lw=0.9, label=r"$\int \alpha/A\,dP$")
+        err = np.nan_to_num(ang["S_err"].to_numpy(dtype=float))
+        ax.fill_between(ang["P"], ang["S_minus_lnP"] - err, ang["S_minus_lnP"] + err, color="0.8", lw=0)
+        hfe = float(row["h_f_entropy"].iloc[0]) if not row.empty else math.nan
+        hfp = float(row["h_f"].iloc[0]) if not row.empty else math.nan
+        for source, face, label in (
+            ("force_volume", c, rf"$V_f$, $h_f={hfe:.3g}$ (fit)"),
+            ("force_volume_pc", "none", rf"$V_f$, $h_f={hfp:.3g}$ ($P_c$)"),
+        ):
+            pts = mine[mine["source"] == source]
+            if pts.empty:
+                continue
+            ax.errorbar(pts["P"], pts["S_minus_lnP"], yerr=np.nan_to_num(pts["S_err"].to_numpy(dtype=float)),
+                        ls="", marker=style.marker(N), ms=3, color=c, mfc=face, mew=0.6, elinewidth=0.5, label=label)
+        ax.set_xscale("log")
+        ax.set_title(f"$d={d}$, $N={N}$", loc="left")
+        ax.set_xlabel("$P$")
+        ax.set_ylabel(r"$S - \ln P$")
+        ax.legend(frameon=False, loc="upper left")
+    for ax in axes[len(systems):]:
+        ax.set_visible(False)
+    return fig
+
+
+def make(entropy_path, summary_path, out_stem, formats=("pdf", "png")):
+    from jamming.scaling import load_entropy_curves, load_summary
+
+    fig = plot_entropy(load_entropy_curves(entropy_path), load_summary(summary_path))
+    return style.save(fig, out_stem, formats)

@@ -1,0 +1,722 @@
+"""Force volume V_f: the solid angle of a polyhedral cone, by several honest methods.
+
+V_f (SCIENCE.md section 4) is the area on the unit sphere S^(k-1) of the cone
+``K = {x in R^k : C x >= 0}``; for the force volume C = F, an orthonormal basis of the
+states of self stress (k = Delta Z + 1). Equivalently ``V = |S^(k-1)| Prob(C z >= 0)``
+for z ~ N(0, I_k). Everything is computed and returned in log space, because V_f is
+exponentially small in Delta Z (e^-80 at Delta Z ~ 12 for pinched cones).
+
+Methods (see /work/shared/notes/forcevolume-methods.md for the measurements behind them):
+
+- ``exact``: the paper's protocol made scalable. Drop zero rows, normalise, find an
+  interior direction (LP), reduce to the irredundant constraints (bounding-box screen,
+  then Clarkson's LP-per-candidate with ray shooting, HiGHS), then:
+  k = 2 arc; k = 3 fan of Van Oosterom-Strackee triangles; a simplicial cone at any k
+  goes to Botev's minimax-tilted orthant probability (``jamming.orthant``); otherwise
+  the extreme rays come from Qhull on the polar of the cross-section, the cross-section
+  is triangulated and the gnomonic density (1 + |x|^2)^(-k/2) is integrated on every
+  simplex by Grundmann-Moeller cubature (degree 7, degree 5 as the error estimate;
+  pieces where they disagree are redone with Botev). Refuses (``ExactRefused``) when the
+  hull or triangulation would exceed its dimension / size / time budget, or when Qhull
+  fails on precision, instead of hanging or returning garbage.
+- ``montecarlo``: plain Gaussian sampling; raises ``InsufficientHits`` when it saw too
+  few hits to give a number (never a silent 0).
+- ``rare_event``: ``jamming.rare_event.log_cone_probability`` (multilevel splitting),
+  for exponentially small probabilities where the hull cannot go.
+- ``auto``: exact where it is cheap (simplicial cones, k <= 3, or k <= auto_exact_max_dim
+  within the budgets), the rare-event method beyond.
+
+A cone that is not pointed (rank C < k) has a lineality space; its solid angle is still
+well defined and equals that of the cone in the row space of C (the Gaussian factorises),
+which is what is computed; the result says so (``diagnostics['pointed'] = False``) and a
+warning is issued. An empty interior gives V = 0, log V = -inf, reported as such.
+
+This module must not read or write files, and knows nothing about packings beyond the
+requirement that the SSS basis be orthonormal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import linalg, optimize, special
+from scipy.spatial import ConvexHull, QhullError
+
+from jamming.orthant import orthant_probability
+
+METHODS = ("auto", "exact", "montecarlo", "rare_event")
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class SolidAngleResult:
+    """Solid angle V of a cone on S^(k-1), with its uncertainty.
+
+    ``value`` may underflow to 0 where ``log_value`` is still right: use ``log_value``.
+    ``stderr`` is the standard error of ``value``; ``log_stderr`` that of ``log_value``
+    (= relative error of ``value``). For exact closed forms both are 0; for the exact
+    triangulation they are a quadrature error estimate; for Botev, Monte Carlo and the
+    rare-event method they are statistical. ``converged`` is False when the method ran
+    but its own checks say the number is not to be trusted.
+    """
+
+    value: float
+    log_value: float
+    stderr: float
+    log_stderr: float
+    method: str
+    seconds: float
+    converged: bool = True
+    diagnostics: dict = field(default_factory=dict)
+
+
+class SolidAngleError(RuntimeError):
+    """A method could not produce a trustworthy number for this cone."""
+
+
+class ExactRefused(SolidAngleError):
+    """The exact method would exceed its budget, or Qhull failed."""
+
+
+class InsufficientHits(SolidAngleError):
+    """Plain Monte Carlo saw too few samples inside the cone to give a number."""
+
+    def __init__(self, message: str, hits: int, n_samples: int, log_upper_bound: float):
+        super().__init__(message)
+        self.hits = hits
+        self.n_samples = n_samples
+        self.log_upper_bound = log_upper_bound
+
+
+def log_sphere_area(k: int) -> float:
+    """log |S^(k-1)| = log 2 + (k/2) log pi - lgamma(k/2), the area of the unit sphere in R^k."""
+    return math.log(2.0) + 0.5 * k * math.log(math.pi) - math.lgamma(0.5 * k)
+
+
+def _result(log_p, log_stderr, k, method, start, converged=True, diagnostics=None):
+    """Build a result from log P (Gaussian probability) and the SE of log P."""
+    log_v = log_p + log_sphere_area(k) if np.isfinite(log_p) else -np.inf
+    value = math.exp(log_v) if log_v > -745.0 else 0.0
+    return SolidAngleResult(
+        value=value,
+        log_value=float(log_v),
+        stderr=float(value * log_stderr),
+        log_stderr=float(log_stderr),
+        method=method,
+        seconds=time.perf_counter() - start,
+        converged=bool(converged),
+        diagnostics=dict(diagnostics or {}),
+    )
+
+
+# ---------------------------------------------------------------- cone preparation
+
+
+@dataclass(frozen=True)
+class Cone:
+    """Normalised constraint rows of a cone in its row space (rank r), plus bookkeeping."""
+
+    rows: np.ndarray  # (m, r) unit rows, in the row space of the input
+    k: int  # ambient dimension of the input
+    rank: int  # r
+    n_input: int
+    n_zero: int
+
+    @property
+    def pointed(self) -> bool:
+        return self.rank == self.k
+
+
+def prepare_cone(C, zero_tol: float = 1e-12, rank_tol: float = 1e-10) -> Cone:
+    """Validate C, drop zero rows, normalise, remove duplicates, project onto the row space.
+
+    Raises ValueError for input that is not a finite 2-d array with at least one column.
+    """
+    C = np.asarray(C, dtype=float)
+    if C.ndim != 2 or C.shape[1] < 1:
+        raise ValueError(f"C must be an (m, k) array with k >= 1, got shape {C.shape}")
+    if not np.all(np.isfinite(C)):
+        raise ValueError("C contains NaN or infinite entries")
+    m, k = C.shape
+    norms = np.linalg.norm(C, axis=1)
+    scale = norms.max() if m else 0.0
+    keep = norms > zero_tol * scale if scale > 0 else np.zeros(m, dtype=bool)
+    rows = C[keep] / norms[keep, None]
+    if rows.shape[0] > 1:
+        # Duplicated contacts (or rows equal after normalisation) add nothing.
+        _, first = np.unique(np.round(rows, 13), axis=0, return_index=True)
+        rows = rows[np.sort(first)]
+    rank = 0
+    if rows.shape[0]:
+        _, s, vt = np.linalg.svd(rows, full_matrices=False)
+        rank = int(np.sum(s > rank_tol * s[0]))
+        if rank < k:
+            rows = rows @ vt[:rank].T
+            rows /= np.linalg.norm(rows, axis=1)[:, None]
+    return Cone(rows=rows, k=k, rank=rank, n_input=m, n_zero=int(m - keep.sum()))
+
+
+def interior_direction(rows: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit u maximising min_c a_c . z over |z|_inf <= 1; returns (u, margin min_c a_c . u).
+
+    margin <= 0 means the cone has an empty interior (V = 0).
+    """
+    m, r = rows.shape
+    cost = np.zeros(r + 1)
+    cost[-1] = -1.0
+    a_ub = np.hstack([-rows, np.ones((m, 1))])
+    bounds = [(-1.0, 1.0)] * r + [(None, 1.0)]
+    res = optimize.linprog(cost, A_ub=a_ub, b_ub=np.zeros(m), bounds=bounds, method="highs")
+    if res.status != 0:
+        raise SolidAngleError(f"interior-direction LP failed: {res.message}")
+    z = res.x[:r]
+    nz = np.linalg.norm(z)
+    if res.x[-1] <= 0 or nz == 0:
+        return np.zeros(r), 0.0
+    u = z / nz
+    return u, float(np.min(rows @ u))
+
+
+def slice_coordinates(rows: np.ndarray, u: np.ndarray):
+    """Cross-section at distance 1 along u: Pi = {x in R^(r-1) : G x >= -1}; returns (G, U)."""
+    U = linalg.null_space(u[None, :])
+    G = (rows @ U) / (rows @ u)[:, None]
+    return G, U
+
+
+def _bounding_box(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact axis-aligned bounding box of Pi = {x : G x >= -1} (2 (r-1) LPs)."""
+    m, dim = G.shape
+    lo = np.empty(dim)
+    hi = np.empty(dim)
+    big = 1e12
+    for i in range(dim):
+        for sign, store in ((1.0, lo), (-1.0, hi)):
+            c = np.zeros(dim)
+            c[i] = sign
+            res = optimize.linprog(
+                c, A_ub=-G, b_ub=np.ones(m), bounds=[(-big, big)] * dim, method="highs"
+            )
+            if res.status != 0:
+                raise SolidAngleError(f"bounding-box LP failed: {res.message}")
+            store[i] = res.x[i]
+    if np.any(np.abs(lo) > 0.5 * big) or np.any(np.abs(hi) > 0.5 * big):
+        raise SolidAngleError("cross-section is unbounded: the cone is numerically not pointed")
+    return lo, hi
+
+
+def reduce_constraints(G: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, dict]:
+    """Indices of the irredundant constraints of Pi = {x : G x >= -1} (0 is interior).
+
+    Box screen (a row that holds with margin on the exact bounding box is implied), then
+    Clarkson's algorithm: an LP per surviving candidate against the kept set, and when
+    the candidate is violated at the LP optimum x*, the row first hit by the ray 0 -> x*
+    is a facet and is kept. Total LPs ~ candidates + facets, each over the kept rows only.
+    """
+    m, dim = G.shape
+    info: dict[str, Any] = {"n_rows": m}
+    if m <= dim + 1:
+        # At most dim + 1 rows bound a (dim)-polytope: all are facets when it is bounded.
+        info.update(n_candidates=m, n_lps=0)
+        return np.arange(m), info
+    lo, hi = _bounding_box(G)
+    box_min = np.minimum(G * lo, G * hi).sum(axis=1)
+    candidates = np.flatnonzero(box_min <= -1.0 + tol)
+    info["n_candidates"] = int(candidates.size)
+    center = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo) * 1.25 + 1e-9 * (1.0 + np.abs(center))
+    bounds = list(zip(center - half, center + half))
+    Gc = G[candidates]
+    order = np.argsort(box_min[candidates], kind="stable")
+    kept: list[int] = []
+    kept_set: set[int] = set()
+    n_lps = 0
+    for c in order:
+        if c in kept_set:
+            continue
+        for _ in range(candidates.size + 1):
+            if kept:
+                res = optimize.linprog(
+                    Gc[c], A_ub=-Gc[kept], b_ub=np.ones(len(kept)), bounds=bounds, method="highs"
+                )
+                n_lps += 1
+                if res.status != 0:
+                    raise SolidAngleError(f"redundancy LP failed: {res.message}")
+                x, val = res.x, float(res.fun)
+            else:
+                x = np.where(Gc[c] > 0, center - half, center + half)
+                val = float(Gc[c] @ x)
+            if val >= -1.0 - tol:
+                # Implied by the kept rows (or only touching Pi in a lower-dimensional
+                # face, i.e. weakly redundant): drop it. The enlarged box keeps a true
+                # facet's optimum strictly below -1.
+                break
+            s = Gc @ x
+            hit = s < 0
+            t = np.full(s.shape, np.inf)
+            t[hit] = -1.0 / s[hit]
+            j = int(np.argmin(t))
+            if j == c or j in kept_set or t[c] <= t[j] * (1 + 1e-12):
+                kept.append(int(c))
+                kept_set.add(int(c))
+                break
+            kept.append(j)
+            kept_set.add(j)
+    info["n_lps"] = n_lps
+    return np.sort(candidates[np.array(kept, dtype=int)]), info
+
+
+@dataclass(frozen=True)
+class ReducedCone:
+    cone: Cone
+    rows: np.ndarray  # irredundant unit rows (m_irr, r)
+    u: np.ndarray  # interior direction
+    margin: float
+    G: np.ndarray  # cross-section rows of the irredundant constraints
+    U: np.ndarray
+    diagnostics: dict
+
+
+def reduce_cone(cone: Cone, interior_tol: float = 1e-10, reduce: bool = True) -> ReducedCone | None:
+    """Interior direction and irredundant rows; None when the interior is empty."""
+    t0 = time.perf_counter()
+    u, margin = interior_direction(cone.rows)
+    if margin <= interior_tol:
+        return None
+    G, U = slice_coordinates(cone.rows, u)
+    t1 = time.perf_counter()
+    if reduce:
+        idx, info = reduce_constraints(G)
+    else:
+        idx, info = np.arange(G.shape[0]), {"n_rows": G.shape[0], "skipped": True}
+    diagnostics = {
+        "interior_margin": margin,
+        "n_irredundant": int(idx.size),
+        "reduction": info,
+        "seconds_interior": t1 - t0,
+        "seconds_reduce": time.perf_counter() - t1,
+    }
+    return ReducedCone(cone, cone.rows[idx], u, margin, G[idx], U, diagnostics)
+
+
+# --------------------------------------------------------------- exact: closed forms
+
+
+def _arc_log_p(rows: np.ndarray) -> float:
+    """k = 2, two irredundant unit normals: the cone's angle is pi - angle(a1, a2)."""
+    cos = float(np.clip(rows[0] @ rows[1], -1.0, 1.0))
+    angle = math.pi - math.acos(cos)
+    return math.log(angle) - math.log(2.0 * math.pi) if angle > 0 else -np.inf
+
+
+def van_oosterom_strackee(r1, r2, r3) -> np.ndarray:
+    """Solid angle of the spherical triangle with unit vertices r1, r2, r3 (rows of arrays).
+
+    tan(Omega/2) = |det[r1 r2 r3]| / (1 + r1.r2 + r2.r3 + r3.r1); atan2 keeps Omega > pi right.
+    """
+    r1, r2, r3 = (np.atleast_2d(r) for r in (r1, r2, r3))
+    num = np.abs(np.einsum("ij,ij->i", r1, np.cross(r2, r3)))
+    den = 1.0 + np.einsum("ij,ij->i", r1, r2) + np.einsum("ij,ij->i", r2, r3) + np.einsum("ij,ij->i", r3, r1)
+    return 2.0 * np.arctan2(num, den)
+
+
+def _polygon_log_p(red: ReducedCone) -> float:
+    """k = 3: vertices of the cross-section polygon, fan of VOS triangles around u."""
+    verts = _cross_section_vertices(red.G)
+    angles = np.arctan2(verts[:, 1], verts[:, 0])
+    verts = verts[np.argsort(angles)]
+    rays = red.u[None, :] + verts @ red.U.T
+    rays /= np.linalg.norm(rays, axis=1)[:, None]
+    nxt = np.roll(rays, -1, axis=0)
+    axis = np.broadcast_to(red.u, rays.shape)
+    omega = float(van_oosterom_strackee(axis, rays, nxt).sum())
+    return math.log(omega) - math.log(4.0 * math.pi)
+
+
+def _cross_section_vertices(G: np.ndarray) -> np.ndarray:
+    """Vertices of Pi = {x : G x >= -1} as the facets of its polar conv(-G) (Qhull)."""
+    hull = ConvexHull(-G)
+    normals, offsets = hull.equations[:, :-1], hull.equations[:, -1]
+    if np.any(offsets >= 0):
+        raise ExactRefused("cross-section polar hull does not contain the origin (numerical)")
+    verts = normals / (-offsets)[:, None]
+    # Facets that Qhull did not merge can repeat a vertex; drop repeats.
+    scale = max(1.0, float(np.abs(verts).max()))
+    _, first = np.unique(np.round(verts / scale, 10), axis=0, return_index=True)
+    return verts[np.sort(first)]
+
+
+def _simplicial_log_p(rows: np.ndarray, n_samples: int, rng) -> tuple[float, float, dict, bool]:
+    """Gaussian measure of {A z >= 0}, A square invertible: orthant probability of A A^T."""
+    sigma = rows @ rows.T
+    sigma = 0.5 * (sigma + sigma.T)
+    res = orthant_probability(sigma, n_samples=n_samples, rng=rng)
+    diag = {
+        "orthant_log_upper_bound": res.log_upper_bound,
+        "orthant_converged": res.converged,
+        "orthant_seconds": res.seconds,
+        **{f"orthant_{k}": v for k, v in res.diagnostics.items() if k != "perm"},
+    }
+    return res.log_p, res.rel_stderr, diag, res.converged
+
+
+# ------------------------------------------------- exact: triangulation + cubature
+
+
+def grundmann_moeller_rule(dim: int, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grundmann-Moeller rule of degree 2s+1 on a dim-simplex: barycentric points, weights.
+
+    Weights sum to 1 (multiply by the simplex volume). Some weights are negative.
+    """
+    d = 2 * s + 1
+    points, weights = [], []
+    for i in range(s + 1):
+        w = (-1) ** i * 2.0 ** (-2 * s) * (d + dim - 2 * i) ** d / (
+            math.factorial(i) * math.factorial(d + dim - i)
+        )
+        w *= math.factorial(dim)  # normalise to volume 1
+        for beta in _compositions(s - i, dim + 1):
+            points.append((2.0 * np.array(beta) + 1.0) / (d + dim - 2 * i))
+            weights.append(w)
+    return np.array(points), np.array(weights)
+
+
+def _compositions(total: int, parts: int):
+    """All tuples of `parts` nonnegative ints summing to `total`."""
+    if parts == 1:
+        yield (total,)
+        return
+    for first in range(total + 1):
+        for rest in _compositions(total - first, parts - 1):
+            yield (first,) + rest
+
+
+def _ub_theorem_vertices(m: int, dim: int) -> float:
+    """McMullen's upper bound on the number of vertices of a dim-polytope with m facets."""
+    if m <= dim:
+        return float(m)
+    h = dim // 2
+    return float(math.comb(m - (dim + 1) // 2, h) + math.comb(m - h - 1, (dim + 1) // 2 - 1))
+
+
+def _triangulated_log_p(red: ReducedCone, rng, opts: dict, start: float):
+    """Non-simplicial cone, k >= 4: Qhull rays, coned triangulation, GM cubature per piece."""
+    r = red.cone.rank
+    dim = r - 1
+    m = red.rows.shape[0]
+    diag: dict[str, Any] = {}
+    if r > opts["max_dim"]:
+        raise ExactRefused(
+            f"exact: dimension k={r} exceeds max_dim={opts['max_dim']} (Qhull is impractical "
+            "beyond ~10 dimensions); use method='rare_event'"
+        )
+    bound = _ub_theorem_vertices(m, dim)
+    diag["ray_upper_bound"] = bound
+    if bound > opts["max_ray_bound"]:
+        raise ExactRefused(
+            f"exact: {m} facets in dimension {dim} allow up to {bound:.3g} extreme rays "
+            f"(> max_ray_bound={opts['max_ray_bound']:.3g}); use method='rare_event'"
+        )
+    try:
+        verts = _cross_section_vertices(red.G)
+    except QhullError as exc:
+        raise ExactRefused(f"exact: Qhull failed on the extreme rays: {str(exc).splitlines()[0]}") from None
+    diag["n_rays"] = int(verts.shape[0])
+    if verts.shape[0] > opts["max_rays"]:
+        raise ExactRefused(f"exact: {verts.shape[0]} extreme rays exceed max_rays={opts['max_rays']}")
+    _check_time(start, opts, "after the ray enumeration")
+    try:
+        tri = ConvexHull(verts, qhull_options="Qt")
+    except QhullError as exc:
+        raise ExactRefused(f"exact: Qhull failed on the triangulation: {str(exc).splitlines()[0]}") from None
+    simplices = tri.simplices
+    diag["n_simplices"] = int(simplices.shape[0])
+    if simplices.shape[0] > opts["max_simplices"]:
+        raise ExactRefused(
+            f"exact: {simplices.shape[0]} simplices exceed max_simplices={opts['max_simplices']}"
+        )
+    _check_time(start, opts, "after the triangulation")
+
+    bary_hi, w_hi = grundmann_moeller_rule(dim, 3)
+    bary_lo, w_lo = grundmann_moeller_rule(dim, 2)
+    log_fact = math.lgamma(dim + 1)
+    n_s = simplices.shape[0]
+    log_hi = np.empty(n_s)
+    log_err = np.empty(n_s)
+    log_cap = np.empty(n_s)  # log(volume * max density): a rigorous bound on each piece
+    chunk = max(1, int(2e6 // (bary_hi.shape[0] * dim)))
+    for a in range(0, n_s, chunk):
+        V = verts[simplices[a : a + chunk]]  # (c, dim, dim): far vertices; the origin is the apex
+        _, logdet = np.linalg.slogdet(V)
+        logvol = logdet - log_fact
+        q_hi, top = _gm_log_integral(V, bary_hi, w_hi, r)
+        q_lo, _ = _gm_log_integral(V, bary_lo, w_lo, r)
+        log_hi[a : a + chunk] = logvol + q_hi
+        log_cap[a : a + chunk] = logvol + top
+        # |Q7 - Q5| relative to Q7, kept in logs (pieces can be e^-100 small).
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel_diff = np.abs(np.expm1(q_lo - q_hi))
+            log_err[a : a + chunk] = logvol + q_hi + np.log(np.maximum(rel_diff, 1e-300))
+        _check_time(start, opts, "during the cubature")
+    # Flat simplices (Qhull's 'Qt' makes some on merged facets) carry no mass.
+    flat = ~np.isfinite(log_cap) | (log_cap < np.nanmax(log_cap) - 140.0)
+    log_hi[flat] = -np.inf
+    log_err[flat] = -np.inf
+    with np.errstate(invalid="ignore"):
+        bad = ~flat & (~np.isfinite(log_hi) | ~np.isfinite(log_err) | (log_err - log_hi > math.log(opts["piece_rtol"])))
+    good = ~flat & ~bad
+    log_ref = special.logsumexp(log_hi[good]) if good.any() else special.logsumexp(log_cap[~flat])
+    # Pieces whose bound is e^-50 below the total cannot matter; count their bound as error.
+    negligible = bad & (log_cap < log_ref - 50.0)
+    log_hi[negligible] = -np.inf
+    log_err[negligible] = log_cap[negligible]
+    bad &= ~negligible
+    bad = np.flatnonzero(bad)
+    diag["n_pieces_flat"] = int(flat.sum())
+    diag["n_pieces_botev"] = int(bad.size)
+    n_botev_failed = 0
+    log_var = 2 * log_err
+    if bad.size > opts["max_botev_pieces"]:
+        raise ExactRefused(
+            f"exact: {bad.size} simplices are too large for the cubature and would need "
+            f"Botev each (> max_botev_pieces={opts['max_botev_pieces']})"
+        )
+    for i in bad:
+        rays = red.u[None, :] + verts[simplices[i]] @ red.U.T
+        rays = np.vstack([rays, red.u])
+        rays /= np.linalg.norm(rays, axis=1)[:, None]
+        ok = False
+        try:
+            facets = np.linalg.inv(rays).T  # rows: normals of the piece's facets
+            facets /= np.linalg.norm(facets, axis=1)[:, None]
+            lp, rel_se, _, ok = _simplicial_log_p(facets, opts["orthant_samples"], rng)
+        except (ValueError, np.linalg.LinAlgError):
+            ok = False
+        if ok:
+            log_hi[i] = lp + log_sphere_area(r)
+            log_var[i] = 2 * (log_hi[i] + np.log(max(rel_se, 1e-300)))
+        elif np.isfinite(log_hi[i]) and np.isfinite(log_err[i]):
+            n_botev_failed += 1  # keep the cubature value and its error estimate
+        else:
+            raise ExactRefused("exact: a simplex of the triangulation defeated both the cubature and Botev")
+        _check_time(start, opts, "during the Botev pieces")
+    diag["n_pieces_botev_failed"] = n_botev_failed
+    log_v = float(special.logsumexp(log_hi))
+    log_se = float(np.exp(0.5 * special.logsumexp(log_var) - log_v))
+    return log_v - log_sphere_area(r), log_se, diag, n_botev_failed == 0
+
+
+def _gm_log_integral(V: np.ndarray, bary: np.ndarray, w: np.ndarray, k: int):
+    """log of the normalised GM sum of (1 + |x|^2)^(-k/2) over simplices (origin + rows of V)."""
+    pts = np.einsum("pj,cjd->cpd", bary[:, :-1], V)  # last barycentric coordinate: the origin
+    logf = -0.5 * k * np.log1p(np.einsum("cpd,cpd->cp", pts, pts))
+    top = logf.max(axis=1, keepdims=True)
+    s = (np.exp(logf - top) * w).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return top[:, 0] + np.log(np.where(s > 0, s, np.nan)), top[:, 0]
+
+
+def _check_time(start: float, opts: dict, where: str) -> None:
+    if time.perf_counter() - start > opts["time_budget"]:
+        raise ExactRefused(
+            f"exact: time budget of {opts['time_budget']:g} s exceeded {where}; use method='rare_event'"
+        )
+
+
+# ------------------------------------------------------------------------ methods
+
+_EXACT_DEFAULTS = {
+    "max_dim": 10,
+    "max_ray_bound": 1e9,
+    "max_rays": 200_000,
+    "max_simplices": 1_000_000,
+    "max_botev_pieces": 2000,
+    "piece_rtol": 1e-6,
+    "orthant_samples": 20_000,
+    "time_budget": 300.0,
+}
+
+
+def _exact(red: ReducedCone, rng, opts: dict, start: float) -> tuple[float, float, dict, bool]:
+    r = red.cone.rank
+    m = red.rows.shape[0]
+    if r == 2:
+        return _arc_log_p(red.rows), 0.0, {"route": "arc"}, True
+    if r == 3:
+        return _polygon_log_p(red), 0.0, {"route": "van_oosterom_strackee"}, True
+    if m == r:
+        lp, rel, diag, ok = _simplicial_log_p(red.rows, opts["orthant_samples"], rng)
+        return lp, rel, {"route": "simplicial_botev", **diag}, ok
+    lp, se, diag, ok = _triangulated_log_p(red, rng, opts, start)
+    return lp, se, {"route": "triangulation_gm", **diag}, ok
+
+
+def _montecarlo(red_rows: np.ndarray, rng, n_samples: int, min_hits: int, chunk: int = 100_000):
+    m, r = red_rows.shape
+    hits = 0
+    done = 0
+    while done < n_samples:
+        n = min(chunk, n_samples - done)
+        z = rng.standard_normal((n, r))
+        hits += int(np.count_nonzero(np.all(z @ red_rows.T >= 0, axis=1)))
+        done += n
+    if hits < min_hits:
+        # One-sided 95% bound on P from the observed hits (3/n for zero hits).
+        upper = special.gammaincinv(hits + 1, 0.95) / n_samples
+        raise InsufficientHits(
+            f"montecarlo: only {hits} of {n_samples} samples fell in the cone (need >= {min_hits}); "
+            f"P < {upper:.3g} at 95%; use method='rare_event' or 'exact'",
+            hits,
+            n_samples,
+            math.log(upper),
+        )
+    p = hits / n_samples
+    return math.log(p), math.sqrt((1 - p) / (p * n_samples)), {"hits": hits, "n_samples": n_samples}
+
+
+def _rare_event(red_rows: np.ndarray, rng, opts: dict):
+    try:
+        from jamming import rare_event
+    except ImportError as exc:  # pragma: no cover - the module is part of the package
+        raise SolidAngleError(f"rare_event: jamming.rare_event is not available ({exc})") from None
+    kw = dict(opts)
+    res = rare_event.log_cone_probability(red_rows, rng, **kw)
+    diag = {
+        "n_levels": np.asarray(res.n_levels).tolist(),
+        "run_log_p": np.asarray(res.run_log_p, dtype=float).tolist(),
+        "rare_event": dict(res.diagnostics or {}),
+    }
+    return float(res.log_p), float(res.log_p_stderr), diag, bool(res.converged)
+
+
+def solid_angle(
+    C,
+    method: str = "auto",
+    rng: np.random.Generator | int | None = None,
+    **options: Any,
+) -> SolidAngleResult:
+    """Area on S^(k-1) of {x in R^k : C x >= 0}, for any (m, k) matrix C.
+
+    options (all optional):
+      exact: max_dim, max_ray_bound, max_rays, max_simplices, max_botev_pieces,
+        piece_rtol, orthant_samples, time_budget (seconds, checked between phases);
+      montecarlo: n_samples (default 1e6), min_hits (default 20);
+      rare_event: n_particles, n_runs, and any keyword of
+        ``jamming.rare_event.log_cone_probability``;
+      auto: auto_exact_max_dim (default 7: exact triangulation up to k = 7);
+      reduce (default True): reduce to irredundant rows before montecarlo/rare_event.
+
+    Raises ValueError for bad input, ExactRefused when the exact method is over budget
+    or Qhull fails, InsufficientHits when Monte Carlo saw too few hits.
+    """
+    start = time.perf_counter()
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    rng = np.random.default_rng(rng)
+    exact_opts = {key: options.pop(key, val) for key, val in _EXACT_DEFAULTS.items()}
+    mc_samples = int(options.pop("n_samples", 1_000_000))
+    min_hits = int(options.pop("min_hits", 20))
+    auto_exact_max_dim = int(options.pop("auto_exact_max_dim", 7))
+    do_reduce = bool(options.pop("reduce", True))
+    rare_opts = options  # whatever is left goes to the rare-event sampler
+    if method != "rare_event" and method != "auto" and rare_opts:
+        raise ValueError(f"unknown options for method={method!r}: {sorted(rare_opts)}")
+
+    cone = prepare_cone(C)
+    k = cone.k
+    diag: dict[str, Any] = {
+        "k": k,
+        "rank": cone.rank,
+        "pointed": cone.pointed,
+        "n_rows": cone.n_input,
+        "n_zero_rows": cone.n_zero,
+        "n_unique_rows": int(cone.rows.shape[0]),
+    }
+    if cone.rows.shape[0] and not cone.pointed:
+        diag["lineality_dim"] = k - cone.rank
+        warnings.warn(
+            f"solid_angle: the cone is not pointed (rank {cone.rank} < k = {k}); its solid "
+            f"angle is computed in the {cone.rank}-dimensional row space",
+            stacklevel=2,
+        )
+    # Trivial cones: no constraints (the whole space), or a rank-1 row space.
+    if cone.rows.shape[0] == 0:
+        return _result(0.0, 0.0, k, "closed_form", start, True, {**diag, "route": "whole_space"})
+    if cone.rank == 1:
+        signs = np.sign(cone.rows[:, 0])
+        if np.all(signs == signs[0]):
+            return _result(math.log(0.5), 0.0, k, "closed_form", start, True, {**diag, "route": "half_space"})
+        return _result(-np.inf, 0.0, k, "closed_form", start, True, {**diag, "route": "empty", "empty_interior": True})
+
+    red = reduce_cone(cone, reduce=do_reduce or method in ("exact", "auto"))
+    if red is None:
+        return _result(
+            -np.inf, 0.0, k, "closed_form", start, True, {**diag, "route": "empty", "empty_interior": True}
+        )
+    diag.update(red.diagnostics)
+    diag["simplicial"] = red.rows.shape[0] == cone.rank
+
+    chosen = method
+    if method == "auto":
+        cheap = cone.rank <= 3 or red.rows.shape[0] == cone.rank or cone.rank <= auto_exact_max_dim
+        chosen = "exact" if cheap else "rare_event"
+        if chosen == "exact":
+            try:
+                lp, lse, d2, ok = _exact(red, rng, exact_opts, start)
+                return _result(lp, lse, k, "exact", start, ok, {**diag, **d2})
+            except ExactRefused as exc:
+                diag["exact_refused"] = str(exc)
+                chosen = "rare_event"
+
+    if chosen == "exact":
+        lp, lse, d2, ok = _exact(red, rng, exact_opts, start)
+    elif chosen == "montecarlo":
+        lp, lse, d2 = _montecarlo(red.rows, rng, mc_samples, min_hits)
+        ok = True
+    else:
+        lp, lse, d2, ok = _rare_event(red.rows, rng, rare_opts)
+        if not ok:
+            warnings.warn("solid_angle: the rare-event estimate did not converge", stacklevel=2)
+    return _result(lp, lse, k, chosen, start, ok, {**diag, **d2})
+
+
+def force_volume(
+    F,
+    method: str = "auto",
+    rng: np.random.Generator | int | None = None,
+    orthonormal_tol: float = 1e-8,
+    **options: Any,
+) -> SolidAngleResult:
+    """Force volume V_f of an SSS basis F (n_contacts x (Delta Z + 1)) = solid_angle(F).
+
+    V_f changes under a non-orthogonal change of basis, so F must be orthonormal: if
+    ``|F^T F - I| > orthonormal_tol`` it is orthonormalised (QR) with a warning.
+    Raises ValueError when F is not a full-column-rank (n, k) array.
+    """
+    F = np.asarray(F, dtype=float)
+    if F.ndim != 2 or F.shape[1] < 1 or F.shape[0] < F.shape[1]:
+        raise ValueError(f"F must be an (n_contacts, Delta Z + 1) array with n >= k >= 1, got shape {F.shape}")
+    if not np.all(np.isfinite(F)):
+        raise ValueError("F contains NaN or infinite entries")
+    gram_err = float(np.max(np.abs(F.T @ F - np.eye(F.shape[1]))))
+    if gram_err > orthonormal_tol:
+        q, rr = np.linalg.qr(F)
+        dr = np.abs(np.diag(rr))
+        if dr.min() <= 1e-10 * dr.max():
+            raise ValueError("F does not have full column rank: it is not a basis of the SSS space")
+        warnings.warn(
+            f"force_volume: F is not orthonormal (max |F^T F - I| = {gram_err:.2e}); "
+            "orthonormalising it (V_f depends on the subspace only through an orthonormal basis)",
+            stacklevel=2,
+        )
+        F = q
+    res = solid_angle(F, method=method, rng=rng, **options)
+    res.diagnostics["orthonormal_error"] = gram_err
+    return res

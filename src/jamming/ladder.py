@@ -1,0 +1,448 @@
+"""The pressure ladder of one (d, N, seed) series, with checkpoint/resume, and its reader.
+
+Protocol (SCIENCE.md section 2): random positions at a packing fraction a little above
+phi_J, minimise, then set P = P_start by uniformly scaling all diameters (positions
+fixed, box fixed). From there targets P_k = P_start 10^(k / n_per_decade): first down
+(k = -1, -2, ...) until Delta Z reaches 0 (or P_floor, with a warning), then up from
+k = 0 to P_max, each step from the previous packing. Pressure control is a safeguarded
+secant in phi (P is linear in phi above jamming): a bracket [phi with P < P*, phi with
+P > P*] is kept, and a secant step outside it becomes a bisection. Each trial starts
+from the latest jammed trial, so that after a rearrangement the secant follows the new
+branch of P(phi).
+
+Every finished step is written at once, atomically, to its own small file in
+``<out>.partial/``; a rerun resumes from there. The next step depends only on what the
+checkpoint holds (positions to extended precision, diameters, phi, P, dP/dphi), so a
+killed and resumed run gives bitwise the same numbers as an uninterrupted one. The
+final file appears atomically when the ladder is done, and the checkpoint is removed.
+
+This module must not compute rigidity or force-volume quantities (only the Delta Z
+counting from :mod:`jamming.contacts`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jamming.config import PHI_JAMMING
+from jamming.contacts import count_contacts
+from jamming.io import canonical_json, hdf5_atomic, open_hdf5, provenance
+from jamming.minimize import MinimizationError, MinimizeOptions, extended_positions, minimize
+from jamming.potential import mean_particle_volume, packing_fraction, unit_ball_volume
+
+KIND = "packing_series"
+STEP_KIND = "packing_step"
+SCALAR_FIELDS = (
+    ("k", np.int64), ("box_length", np.float64), ("P_target", np.float64), ("P", np.float64),
+    ("p_ohern", np.float64), ("phi", np.float64), ("energy", np.float64), ("residual", np.float64),
+    ("n_stable", np.int64), ("n_contacts", np.int64), ("delta_z", np.int64),
+    ("fire_iterations", np.int64), ("newton_iterations", np.int64), ("seconds", np.float64),
+    ("adjustments", np.int64), ("dP_dphi", np.float64), ("pair_evaluations", np.int64),
+)
+START_ABOVE_JAMMING = 1.03  # random start at phi = 1.03 phi_J
+
+
+class ConvergenceError(RuntimeError):
+    """A ladder step could not be converged; the finished steps stay in the checkpoint."""
+
+
+@dataclass(frozen=True)
+class LadderSettings:
+    d: int
+    N: int
+    seed: int
+    P_start: float = 1e-2
+    P_max: float = 1e-1
+    P_floor: float = 1e-12
+    n_per_decade: int = 100
+    P_tolerance: float = 1e-5
+    residual_tolerance: float = 1e-10
+    max_adjustments: int = 30
+    max_fire_iterations: int = 2_000_000
+    stop_delta_z: int = 0
+    convention: str = "paper"
+
+    def __post_init__(self):
+        if not isinstance(self.d, (int, np.integer)) or not 2 <= self.d <= 8:
+            raise ValueError(f"d={self.d!r} is not supported (expected an integer 2 <= d <= 8)")
+        if not isinstance(self.N, (int, np.integer)) or self.N < self.d + 2:
+            raise ValueError(f"N={self.N!r} is too small for d={self.d} (expected N >= d + 2 = {self.d + 2})")
+        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed={self.seed!r} must be a non-negative integer")
+        for name in ("P_start", "P_max", "P_floor", "P_tolerance", "residual_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}={value!r} must be a positive number")
+        if not self.P_floor < self.P_start <= self.P_max:
+            raise ValueError(
+                f"expected P_floor < P_start <= P_max, got {self.P_floor:g}, {self.P_start:g}, {self.P_max:g}"
+            )
+        if not isinstance(self.n_per_decade, (int, np.integer)) or self.n_per_decade < 1:
+            raise ValueError(f"n_per_decade={self.n_per_decade!r} must be an integer >= 1")
+        if self.max_adjustments < 1 or self.max_fire_iterations < 1:
+            raise ValueError("max_adjustments and max_fire_iterations must be >= 1")
+        if self.convention != "paper":
+            raise ValueError(f"convention={self.convention!r}: the ladder targets the paper's P only")
+        box = base_box_length(self.d, self.N)
+        if box <= 2 * base_diameters(self.d, self.N).max() * START_ABOVE_JAMMING:
+            raise ValueError(f"N={self.N} gives a box of side {box:.2f} in d={self.d}, too small (need > 2 diameters)")
+
+    def pressure(self, k: int) -> float:
+        return self.P_start * 10.0 ** (k / self.n_per_decade)
+
+    def k_max(self) -> int:
+        return int(math.floor(self.n_per_decade * math.log10(self.P_max / self.P_start) + 1e-9))
+
+    def as_dict(self) -> dict:
+        return {key: (int(v) if isinstance(v, np.integer) else v) for key, v in dataclasses.asdict(self).items()}
+
+
+def base_diameters(d: int, n: int) -> np.ndarray:
+    """Unscaled diameters: 50:50 of 1 and 1.4 in 2D (small first), 1 for d >= 3."""
+    if d == 2:
+        return np.where(np.arange(n) < n // 2, 1.0, 1.4)
+    return np.ones(n)
+
+
+def base_box_length(d: int, n: int) -> float:
+    """Box side putting the unscaled diameters at phi_J (SCIENCE.md section 2)."""
+    vp = unit_ball_volume(d) * np.mean((0.5 * base_diameters(d, n)) ** d)
+    return float((n * vp / PHI_JAMMING[d]) ** (1.0 / d))
+
+
+def _scale_to(diameters: np.ndarray, phi_from: float, phi_to: float, d: int) -> np.ndarray:
+    return diameters * (phi_to / phi_from) ** (1.0 / d)
+
+
+def _describe(settings: LadderSettings, P_target: float) -> str:
+    return f"d={settings.d}, N={settings.N}, seed={settings.seed}, target P={P_target:.6g}"
+
+
+class _Trial:
+    """One minimised packing at one phi."""
+
+    def __init__(self, result, diameters, box_length, d):
+        self.result = result
+        self.diameters = diameters
+        self.phi = packing_fraction(diameters, box_length, d)
+        vp = mean_particle_volume(diameters, d)
+        self.P = vp * result.virial / (d * box_length**d) if result.jammed else 0.0
+        self.vp = vp
+
+
+def _minimize(settings, positions, positions_lo, diameters, box_length, P_target, options):
+    try:
+        return minimize(positions, diameters, box_length, options, positions_lo=positions_lo)
+    except MinimizationError as exc:
+        raise ConvergenceError(
+            f"{_describe(settings, P_target)}: {exc} (residual reached {exc.residual:.3g},"
+            f" tolerance {settings.residual_tolerance:g})"
+        ) from None
+
+
+def _options(settings: LadderSettings) -> MinimizeOptions:
+    return MinimizeOptions(
+        tolerance=settings.residual_tolerance, max_fire_iterations=settings.max_fire_iterations
+    )
+
+
+def target_pressure(settings, start: dict, P_target: float, slope: float) -> dict:
+    """Secant in phi from the packing ``start`` to |P/P_target - 1| <= P_tolerance."""
+    d, L = settings.d, start["box_length"]
+    options = _options(settings)
+    base_pos, base_lo = start["positions"], start["positions_lo"]
+    phi0, D0 = start["phi"], start["diameters"]
+    lo = hi = None  # phi known to give P below / above the target
+    points = []  # jammed (phi, P), most recent last
+    if start["P"] > 0:
+        points.append((phi0, start["P"]))
+        if start["P"] < P_target:
+            lo = phi0
+        else:
+            hi = phi0
+    phi = phi0 + (P_target - start["P"]) / slope
+    fire_its = newton_its = pair_evals = 0
+    for attempt in range(1, settings.max_adjustments + 1):
+        if lo is not None and hi is not None and not lo < phi < hi:
+            phi = 0.5 * (lo + hi)
+        if phi <= 0:
+            phi = 0.5 * (lo if lo is not None else phi0)
+        D = _scale_to(D0, phi0, phi, d)
+        trial = _Trial(_minimize(settings, base_pos, base_lo, D, L, P_target, options), D, L, d)
+        fire_its += trial.result.fire_iterations
+        newton_its += trial.result.newton_iterations
+        pair_evals += trial.result.pair_evaluations
+        phi = trial.phi
+        if trial.result.jammed and abs(trial.P / P_target - 1) <= settings.P_tolerance:
+            if len(points) >= 1:
+                slope = (trial.P - points[-1][1]) / (phi - points[-1][0])
+            return {
+                "trial": trial, "adjustments": attempt, "fire_iterations": fire_its,
+                "newton_iterations": newton_its, "pair_evaluations": pair_evals,
+                "dP_dphi": slope if np.isfinite(slope) and slope > 0 else float("nan"),
+            }
+        if trial.P < P_target:
+            lo = phi if lo is None else max(lo, phi)
+        else:
+            hi = phi if hi is None else min(hi, phi)
+        if trial.result.jammed:
+            base_pos, base_lo = trial.result.positions, trial.result.positions_lo
+            if points:
+                s = (trial.P - points[-1][1]) / (phi - points[-1][0])
+                if np.isfinite(s) and s > 0:
+                    slope = s
+            points.append((phi, trial.P))
+            phi = phi + (P_target - trial.P) / slope
+        elif hi is None:
+            phi = phi * (1 + 0.01)
+        else:
+            phi = 0.5 * (lo + hi)
+    raise ConvergenceError(
+        f"{_describe(settings, P_target)}: pressure not reached in {settings.max_adjustments}"
+        f" density adjustments (last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"
+        f" tolerance {settings.P_tolerance:g}; residual reached {trial.result.residual:.3g})"
+    )
+
+
+def _make_step(settings, k, P_target, box_length, found, seconds) -> dict:
+    trial = found["trial"]
+    r = trial.result
+    _, _, count = count_contacts(r.positions, trial.diameters, box_length)
+    return {
+        "k": int(k), "box_length": float(box_length), "P_target": float(P_target), "P": float(trial.P),
+        "p_ohern": float(trial.P / (2 * trial.vp)), "phi": float(trial.phi), "energy": float(r.energy),
+        "residual": float(r.residual), "n_stable": int(count.n_stable), "n_contacts": int(count.n_contacts),
+        "delta_z": int(count.delta_z), "fire_iterations": int(found["fire_iterations"]),
+        "newton_iterations": int(found["newton_iterations"]), "seconds": float(seconds),
+        "adjustments": int(found["adjustments"]), "dP_dphi": float(found["dP_dphi"]),
+        "pair_evaluations": int(found["pair_evaluations"]),
+        "positions": r.positions, "positions_lo": r.positions_lo, "diameters": trial.diameters,
+    }
+
+
+def initial_step(settings: LadderSettings) -> dict:
+    """k = 0: random positions above phi_J, minimised, then P = P_start."""
+    t0 = time.perf_counter()
+    d, n = settings.d, settings.N
+    rng = np.random.default_rng(settings.seed)
+    L = base_box_length(d, n)
+    positions = rng.uniform(0.0, L, size=(n, d))
+    D = base_diameters(d, n) * START_ABOVE_JAMMING ** (1.0 / d)
+    options = _options(settings)
+    fire_its = newton_its = evals = 0
+    for _ in range(40):
+        trial = _Trial(_minimize(settings, positions, None, D, L, settings.P_start, options), D, L, d)
+        fire_its += trial.result.fire_iterations
+        newton_its += trial.result.newton_iterations
+        evals += trial.result.pair_evaluations
+        if trial.result.jammed:
+            break
+        D = D * 1.02 ** (1.0 / d)  # small systems jam at a higher phi than phi_J(N -> inf)
+    else:
+        raise ConvergenceError(f"{_describe(settings, settings.P_start)}: random start never jammed")
+    start = {
+        "positions": trial.result.positions, "positions_lo": trial.result.positions_lo,
+        "diameters": D, "box_length": L, "phi": trial.phi, "P": trial.P,
+    }
+    slope = 1.23 / d * 1.3
+    found = target_pressure(settings, start, settings.P_start, slope)
+    found["fire_iterations"] += fire_its
+    found["newton_iterations"] += newton_its
+    found["pair_evaluations"] += evals
+    return _make_step(settings, 0, settings.P_start, L, found, time.perf_counter() - t0)
+
+
+def next_step(settings: LadderSettings, previous: dict, before: dict | None, k: int) -> dict:
+    """Step k from the previous packing; the slope from the last two steps (or the secant's)."""
+    t0 = time.perf_counter()
+    slope = previous["dP_dphi"]
+    if before is not None:
+        s = (previous["P"] - before["P"]) / (previous["phi"] - before["phi"])
+        if np.isfinite(s) and s > 0:
+            slope = s
+    if not (np.isfinite(slope) and slope > 0):
+        slope = 1.23 / settings.d
+    P_target = settings.pressure(k)
+    found = target_pressure(settings, previous, P_target, slope)
+    return _make_step(settings, k, P_target, previous["box_length"], found, time.perf_counter() - t0)
+
+
+# --- checkpoint ------------------------------------------------------------------------
+
+def _step_name(k: int) -> str:
+    return f"k{k:+05d}"
+
+
+def partial_dir(out: str | Path) -> Path:
+    out = Path(out)
+    return out.with_name(out.name + ".partial")
+
+
+def _write_step_group(group, step: dict) -> None:
+    for name in ("positions", "positions_lo", "diameters"):
+        data = np.asarray(step[name], dtype=np.float64)
+        group.create_dataset(name, data=data, chunks=True, compression="gzip", compression_opts=4, shuffle=True)
+    for name, _ in SCALAR_FIELDS:
+        group.attrs[name] = step[name]
+
+
+def _read_step_group(group) -> dict:
+    step = {name: group.attrs[name].item() for name, _ in SCALAR_FIELDS}
+    for name in ("positions", "positions_lo", "diameters"):
+        step[name] = group[name][()]
+    return step
+
+
+def _save_checkpoint(settings, folder: Path, step: dict, record) -> None:
+    with hdf5_atomic(folder / f"{_step_name(step['k'])}.h5", STEP_KIND, record) as f:
+        f.attrs["settings"] = canonical_json(settings.as_dict())
+        _write_step_group(f.create_group("step"), step)
+
+
+def _load_checkpoint(settings, folder: Path) -> dict[int, dict]:
+    steps = {}
+    if not folder.is_dir():
+        return steps
+    want = canonical_json(settings.as_dict())
+    for path in sorted(folder.glob("k*.h5")):
+        with open_hdf5(path, STEP_KIND) as f:
+            if f.attrs["settings"] != want:
+                raise ValueError(
+                    f"{path}: checkpoint of other ladder settings ({f.attrs['settings']});"
+                    f" expected {want}. Remove {folder} to start afresh."
+                )
+            step = _read_step_group(f["step"])
+        steps[step["k"]] = step
+    return steps
+
+
+# --- the ladder ------------------------------------------------------------------------
+
+def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | None = None,
+               log=print, stop_after: int | None = None) -> Path:
+    """Run (or resume) the ladder and write the series to ``out``.
+
+    ``stop_after`` (for tests) stops with SystemExit after that many new steps.
+    """
+    out = Path(out)
+    folder = partial_dir(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    record = provenance(config_hash, settings.seed, ladder_settings=settings.as_dict())
+    steps = _load_checkpoint(settings, folder)
+    if steps:
+        log(f"resuming from {len(steps)} checkpointed steps in {folder}")
+    new = 0
+
+    def done(step):
+        nonlocal new
+        _save_checkpoint(settings, folder, step, record)
+        steps[step["k"]] = step
+        new += 1
+        log(
+            f"k={step['k']:+d} P={step['P']:.6g} (target {step['P_target']:.6g}) phi={step['phi']:.8f}"
+            f" dZ={step['delta_z']} residual={step['residual']:.2e} fire={step['fire_iterations']}"
+            f" newton={step['newton_iterations']} adjust={step['adjustments']} {step['seconds']:.2f}s"
+        )
+        if stop_after is not None and new >= stop_after:
+            raise SystemExit(f"stopped after {new} steps (stop_after)")
+
+    if 0 not in steps:
+        done(initial_step(settings))
+    # Down: until Delta Z reaches stop_delta_z or the next target is below P_floor.
+    k = 0
+    reached_low = False
+    while True:
+        if steps[k]["delta_z"] <= settings.stop_delta_z:
+            reached_low = True
+            break
+        if settings.pressure(k - 1) < settings.P_floor:
+            warnings.warn(
+                f"{_describe(settings, settings.pressure(k - 1))}: below P_floor={settings.P_floor:g}"
+                f" with Delta Z={steps[k]['delta_z']} still > {settings.stop_delta_z}; low end not reached"
+            )
+            break
+        if k - 1 not in steps:
+            done(next_step(settings, steps[k], steps.get(k + 1) if k < 0 else None, k - 1))
+        k -= 1
+    # Up: k = 1 .. k_max.
+    for k in range(1, settings.k_max() + 1):
+        if k not in steps:
+            done(next_step(settings, steps[k - 1], steps.get(k - 2) if k >= 2 else None, k))
+    keep = sorted(kk for kk in steps if kk <= settings.k_max() and kk >= min(steps))
+    _write_series(settings, out, [steps[kk] for kk in keep], record, complete=reached_low)
+    shutil.rmtree(folder)
+    return out
+
+
+def _write_series(settings, out: Path, steps: list[dict], record, complete: bool) -> None:
+    table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
+    with hdf5_atomic(out, KIND, record) as f:
+        for key in ("d", "N", "seed", "P_start", "n_per_decade", "convention", "P_max", "P_floor",
+                    "P_tolerance", "residual_tolerance", "stop_delta_z"):
+            f.attrs[key] = getattr(settings, key)
+        f.attrs["complete"] = bool(complete)
+        group = f.create_group("steps")
+        for row, step in enumerate(steps):
+            _write_step_group(group.create_group(_step_name(step["k"])), step)
+            for name, _ in SCALAR_FIELDS:
+                table[row][name] = step[name]
+        f.create_dataset("table", data=table, chunks=True, compression="gzip", compression_opts=4)
+
+
+# --- reader ----------------------------------------------------------------------------
+
+class PackingSeries:
+    """A ladder series file: ``.table`` (sorted by P), ``.attrs``, ``.packing(k)``."""
+
+    def __init__(self, path: str | Path):
+        import pandas as pd
+
+        self.path = Path(path)
+        with open_hdf5(self.path, KIND) as f:
+            self.attrs = {
+                key: (value.decode() if isinstance(value, bytes) else (value.item() if hasattr(value, "item") else value))
+                for key, value in f.attrs.items()
+            }
+            table = f["table"][()]
+        self.table = pd.DataFrame(table).sort_values("P").reset_index(drop=True)
+
+    @property
+    def ks(self) -> list[int]:
+        return [int(k) for k in self.table["k"]]
+
+    def _group(self, f, k: int):
+        name = _step_name(int(k))
+        if name not in f["steps"]:
+            raise KeyError(f"{self.path}: no ladder step k={k} (steps: {sorted(self.ks)})")
+        return f["steps"][name]
+
+    def packing(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """(positions (N, d) float64, diameters (N,), box_length) of step k."""
+        with open_hdf5(self.path, KIND) as f:
+            g = self._group(f, k)
+            return g["positions"][()], g["diameters"][()], float(g.attrs["box_length"])
+
+    def packing_extended(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """As :meth:`packing`, positions in longdouble (positions + positions_lo): the
+        minimised packing itself, whose residual is the recorded one."""
+        with open_hdf5(self.path, KIND) as f:
+            g = self._group(f, k)
+            x = extended_positions(g["positions"][()], g["positions_lo"][()])
+            return x, g["diameters"][()], float(g.attrs["box_length"])
+
+    def step(self, k: int) -> dict:
+        with open_hdf5(self.path, KIND) as f:
+            return _read_step_group(self._group(f, k))
+
+
+def load_series(path: str | Path) -> PackingSeries:
+    return PackingSeries(path)

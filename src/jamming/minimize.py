@@ -1,0 +1,427 @@
+"""Energy minimisation of a soft-sphere packing: FIRE 2.0, then Newton polish.
+
+FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020); LAMMPS defaults:
+delay 20, dt growth 1.1, shrink 0.5, alpha0 0.25, alpha shrink 0.99, dt_max = 10 dt_0,
+dt_min = 0.02 dt_0, half step back on P = F.v <= 0, semi-implicit Euler, max step
+dmax) runs in one Numba kernel, Verlet list rebuilt inside, to a loose relative
+residual. Newton polish then solves H dx = F on the sparse Hessian of the current
+contact network (one stable particle pinned, so the d global translations are gone),
+re-finds contacts after every step, and stops when
+
+    residual = max |net force on a non-rattler| / mean contact force <= tolerance.
+
+Why extended precision: near jamming forces are ~P while float64 positions are only
+resolved to ~eps * L, so in float64 the residual cannot go below ~1e-15 L / P (1e-9 at
+P = 1e-6). Newton therefore keeps positions as numpy ``longdouble`` (x86: 64-bit
+mantissa) and evaluates forces there; the linear solves stay in float64 (iterative
+refinement). The result is returned as float64 ``positions`` plus the float64
+remainder ``positions_lo`` (positions + positions_lo is the extended-precision packing).
+
+If Newton's contact set keeps changing (marginal contacts flicker, rearrangements),
+FIRE is rerun with a 10x tighter tolerance and Newton retried; when all retries fail a
+:class:`MinimizationError` reports the residual reached.
+
+This module must not change the density or decide the target pressure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit
+
+from jamming.contacts import stable_mask
+from jamming.neighbors import build_pairs, max_displacement_sq
+from jamming.potential import harmonic_forces, hessian_blocks
+
+LONG = np.longdouble
+
+
+class MinimizationError(RuntimeError):
+    """A minimisation did not reach its residual within its budget."""
+
+    def __init__(self, message: str, residual: float, fire_iterations: int, newton_iterations: int):
+        super().__init__(message)
+        self.residual = residual
+        self.fire_iterations = fire_iterations
+        self.newton_iterations = newton_iterations
+
+
+@dataclass(frozen=True)
+class FireParameters:
+    """FIRE 2.0 settings; times in units of the smallest diameter (mass 1, eps 1)."""
+
+    dt0: float = 0.1
+    dt_max_factor: float = 10.0
+    dt_min_factor: float = 0.02
+    dmax: float = 0.1
+    n_delay: int = 20
+    f_inc: float = 1.1
+    f_dec: float = 0.5
+    alpha0: float = 0.25
+    f_alpha: float = 0.99
+    n_negative_max: int = 2000
+
+
+@dataclass(frozen=True)
+class MinimizeOptions:
+    tolerance: float = 1e-10
+    fire_tolerance: float = 1e-4
+    max_fire_iterations: int = 2_000_000
+    max_newton_iterations: int = 30
+    max_contact_changes: int = 6
+    fire_retries: int = 3
+    newton_first_below: float = 1.0  # start with Newton when the start residual is below this
+    newton_first_iterations: int = 8
+    skin: float = 0.3
+    fire: FireParameters = field(default_factory=FireParameters)
+
+
+@dataclass(frozen=True)
+class MinimizeResult:
+    positions: np.ndarray  # float64, wrapped into [0, L)
+    positions_lo: np.ndarray  # float64 remainder: positions + positions_lo in longdouble
+    energy: float  # paper convention
+    virial: float  # sum over contacts f r, paper convention
+    residual: float
+    n_stable: int
+    jammed: bool
+    fire_iterations: int
+    newton_iterations: int
+    pair_evaluations: int
+
+
+@njit(cache=True)
+def _max_force_sq(forces):
+    best = 0.0
+    n, d = forces.shape
+    for i in range(n):
+        s = 0.0
+        for a in range(d):
+            s += forces[i, a] * forces[i, a]
+        if s > best:
+            best = s
+    return best
+
+
+@njit(cache=True)
+def fire_kernel(
+    x, diameters, box_length, skin, tolerance, max_iter, dt0, dt_max, dt_min, dmax,
+    n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor,
+):
+    """FIRE 2.0 in place on x. Returns (iterations, status, residual, energy, pair_evals).
+
+    status: 0 converged, 1 out of iterations, 2 unjammed (energy below floor), 3 stuck.
+    residual: max |F_i| over all particles / mean contact force.
+    """
+    n, d = x.shape
+    v = np.zeros_like(x)
+    forces = np.empty_like(x)
+    pairs = build_pairs(x, diameters, box_length, skin)
+    xref = x.copy()
+    half_skin_sq = 0.25 * skin * skin
+    energy, virial, fsum, n_c = harmonic_forces(x, diameters, box_length, pairs, forces)
+    pair_evals = pairs.shape[0]
+    dt = dt0
+    alpha = alpha0
+    n_pos = 0
+    n_neg = 0
+    status = 1
+    residual = np.inf
+    it = 0
+    while True:
+        if n_c == 0 or energy < energy_floor:
+            status = 2
+            residual = 0.0
+            break
+        residual = np.sqrt(_max_force_sq(forces)) / (fsum / n_c)
+        if residual <= tolerance:
+            status = 0
+            break
+        if it >= max_iter:
+            status = 1
+            break
+        power = 0.0
+        for i in range(n):
+            for a in range(d):
+                power += forces[i, a] * v[i, a]
+        if power > 0.0:
+            n_pos += 1
+            n_neg = 0
+            if n_pos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                alpha *= f_alpha
+        else:
+            n_pos = 0
+            n_neg += 1
+            if n_neg > n_negative_max:
+                status = 3
+                break
+            if it >= n_delay:
+                if dt * f_dec >= dt_min:
+                    dt *= f_dec
+                alpha = alpha0
+            for i in range(n):
+                for a in range(d):
+                    x[i, a] -= 0.5 * dt * v[i, a]
+                    v[i, a] = 0.0
+        for i in range(n):
+            for a in range(d):
+                v[i, a] += dt * forces[i, a]
+        if power > 0.0:
+            vv = 0.0
+            ff = 0.0
+            for i in range(n):
+                for a in range(d):
+                    vv += v[i, a] * v[i, a]
+                    ff += forces[i, a] * forces[i, a]
+            if ff > 0.0:
+                mix = alpha * np.sqrt(vv / ff)
+                for i in range(n):
+                    for a in range(d):
+                        v[i, a] = (1.0 - alpha) * v[i, a] + mix * forces[i, a]
+        vmax = np.sqrt(_max_force_sq(v))
+        step = dt
+        if vmax * step > dmax:
+            step = dmax / vmax
+        for i in range(n):
+            for a in range(d):
+                x[i, a] += step * v[i, a]
+        if max_displacement_sq(x, xref) > half_skin_sq:
+            pairs = build_pairs(x, diameters, box_length, skin)
+            xref[:, :] = x
+        energy, virial, fsum, n_c = harmonic_forces(x, diameters, box_length, pairs, forces)
+        pair_evals += pairs.shape[0]
+        it += 1
+    return it, status, residual, energy, pair_evals
+
+
+def fire(positions, diameters, box_length, tolerance: float, max_iterations: int,
+         params: FireParameters = FireParameters(), skin: float = 0.3):
+    """Run FIRE 2.0 on a copy; returns (positions, iterations, status, residual, pair_evals)."""
+    x = np.array(positions, dtype=np.float64, order="C", copy=True)
+    diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    dmin = float(diameters.min())
+    dt0 = params.dt0 * dmin
+    n = x.shape[0]
+    it, status, residual, energy, pair_evals = fire_kernel(
+        x, diameters, float(box_length), skin * dmin, float(tolerance), int(max_iterations),
+        dt0, params.dt_max_factor * dt0, params.dt_min_factor * dt0, params.dmax * dmin,
+        params.n_delay, params.f_inc, params.f_dec, params.alpha0, params.f_alpha,
+        params.n_negative_max, n * 1e-28,
+    )
+    return x, int(it), int(status), float(residual), int(pair_evals)
+
+
+# --- extended-precision forces on a fixed candidate pair list (Newton polish) ---------
+
+@dataclass
+class _State:
+    forces: np.ndarray  # (N, d) longdouble
+    contacts: np.ndarray  # (n_c, 2) pairs with r < s
+    stable: np.ndarray  # (N,) bool
+    stable_key: bytes  # identity of the contact set among stable particles
+    residual: float
+    norm: float  # 2-norm of the net force on stable particles
+    energy: float
+    virial: float
+
+
+def _extended_state(x, diameters, box_length, pairs) -> _State:
+    n, d = x.shape
+    L = LONG(box_length)
+    i, j = pairs[:, 0], pairs[:, 1]
+    sep = x[j] - x[i]
+    sep -= L * np.floor(sep / L + LONG(0.5))
+    r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
+    s = LONG(0.5) * (diameters[i].astype(LONG) + diameters[j].astype(LONG))
+    touching = r < s
+    sep, r, s = sep[touching], r[touching], s[touching]
+    contacts = pairs[touching]
+    overlap = 1 - r / s
+    f = 2 * overlap / s
+    forces = np.zeros((n, d), dtype=LONG)
+    fv = (f / r)[:, None] * sep
+    np.add.at(forces, contacts[:, 1], fv)
+    np.add.at(forces, contacts[:, 0], -fv)
+    stable = stable_mask(n, d, contacts)
+    among = stable[contacts[:, 0]] & stable[contacts[:, 1]]
+    if among.any():
+        mean_f = float(np.mean(f[among]))
+        net = np.sqrt(np.einsum("ij,ij->i", forces[stable], forces[stable]))
+        residual = float(net.max()) / mean_f
+        norm = float(np.sqrt(np.sum(net * net)))
+    else:
+        residual, norm = np.inf, np.inf
+    return _State(
+        forces, contacts, stable, contacts[among].tobytes(), residual, norm,
+        float(np.sum(overlap * overlap)), float(np.sum(f * r)),
+    )
+
+
+def _newton_step(x, diameters, box_length, state: _State) -> np.ndarray:
+    """Solve H dx = F on the contact network, one stable particle pinned."""
+    n, d = x.shape
+    x64 = x.astype(np.float64)
+    rows, cols, vals = hessian_blocks(x64, diameters, float(box_length), state.contacts)
+    hess = sp.csr_matrix((vals, (rows, cols)), shape=(n * d, n * d))
+    in_contact = np.zeros(n, dtype=bool)
+    in_contact[state.contacts.ravel()] = True
+    pinned = int(np.flatnonzero(state.stable)[0])
+    in_contact[pinned] = False
+    particles = np.flatnonzero(in_contact)
+    dofs = (particles[:, None] * d + np.arange(d)[None, :]).ravel()
+    a = hess[dofs][:, dofs].tocsc()
+    # Rattlers that still touch something have a (near) singular block: a small spring
+    # pulls their Newton step towards "leave the contact" instead of off to infinity.
+    rattler = np.repeat(~state.stable[particles], d)
+    if rattler.any():
+        mu = 1e-3 * 2.0 / float(diameters.max()) ** 2
+        a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
+    rhs = state.forces.reshape(-1)[dofs].astype(np.float64)
+    solution = spla.splu(a, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+    dx = np.zeros(n * d, dtype=LONG)
+    dx[dofs] = solution
+    return dx.reshape(n, d)
+
+
+def newton_polish(x, diameters, box_length, tolerance: float, max_iterations: int,
+                  max_contact_changes: int, skin: float):
+    """Newton on the contact network in extended precision.
+
+    Returns (x, state, iterations, converged).
+    """
+    x = np.array(x, dtype=LONG, copy=True)
+    skin = skin * float(diameters.min())
+    pairs = build_pairs(x.astype(np.float64), diameters, float(box_length), skin)
+    xref = x.astype(np.float64)
+    state = _extended_state(x, diameters, box_length, pairs)
+    changes = 0
+    iterations = 0
+    while True:
+        if state.residual <= tolerance:
+            return x, state, iterations, True
+        if iterations >= max_iterations or not state.stable.any():
+            return x, state, iterations, False
+        try:
+            dx = _newton_step(x, diameters, box_length, state)
+        except (RuntimeError, ValueError):  # singular factor
+            return x, state, iterations, False
+        iterations += 1
+        t = 1.0
+        for _ in range(12):
+            trial = x + LONG(t) * dx
+            moved = max_displacement_sq(trial.astype(np.float64), xref)
+            trial_pairs = pairs
+            if moved > 0.25 * skin * skin:
+                trial_pairs = build_pairs(trial.astype(np.float64), diameters, float(box_length), skin)
+            new = _extended_state(trial, diameters, box_length, trial_pairs)
+            if new.norm < state.norm or new.residual <= tolerance:
+                break
+            t *= 0.5
+        else:
+            return x, state, iterations, False
+        if trial_pairs is not pairs:
+            pairs, xref = trial_pairs, trial.astype(np.float64)
+        if new.stable_key != state.stable_key:
+            changes += 1
+            if changes > max_contact_changes:
+                return trial, new, iterations, False
+        x, state = trial, new
+
+
+def _split(x_long: np.ndarray, box_length: float) -> tuple[np.ndarray, np.ndarray]:
+    L = LONG(box_length)
+    x_long = x_long - L * np.floor(x_long / L)
+    hi = x_long.astype(np.float64)
+    hi[hi >= box_length] -= box_length
+    lo = (x_long - hi.astype(LONG)).astype(np.float64)
+    return hi, lo
+
+
+def extended_positions(positions, positions_lo=None) -> np.ndarray:
+    """positions + positions_lo in longdouble (the packing as minimised)."""
+    x = np.asarray(positions, dtype=np.float64).astype(LONG)
+    if positions_lo is not None:
+        x = x + np.asarray(positions_lo, dtype=np.float64).astype(LONG)
+    return x
+
+
+def residual(positions, diameters, box_length, positions_lo=None) -> float:
+    """max |net force on a non-rattler| / mean contact force, in extended precision."""
+    x = extended_positions(positions, positions_lo)
+    diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    pairs = build_pairs(x.astype(np.float64), diameters, float(box_length), 0.05 * float(diameters.min()))
+    return _extended_state(x, diameters, box_length, pairs).residual
+
+
+def minimize(positions, diameters, box_length, options: MinimizeOptions = MinimizeOptions(),
+             positions_lo=None) -> MinimizeResult:
+    """Minimise the energy at fixed diameters and box; raises MinimizationError on failure.
+
+    An unjammed result (energy reaches zero) is returned with ``jammed=False``.
+    """
+    diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    box_length = float(box_length)
+    x_long = extended_positions(positions, positions_lo)
+    fire_iterations = newton_iterations = pair_evals = 0
+    best_residual = np.inf
+
+    def finish(x_long, state, jammed):
+        hi, lo = _split(x_long, box_length)
+        return MinimizeResult(
+            hi, lo, state.energy if jammed else 0.0, state.virial if jammed else 0.0,
+            state.residual if jammed else 0.0, int(state.stable.sum()) if jammed else 0, jammed,
+            fire_iterations, newton_iterations, pair_evals,
+        )
+
+    x64 = x_long.astype(np.float64)
+    forces = np.empty_like(x64)
+    pairs = build_pairs(x64, diameters, box_length, 0.0)
+    _, _, fsum, n_c = harmonic_forces(x64, diameters, box_length, pairs, forces)
+    start_residual = np.sqrt(_max_force_sq(forces)) / (fsum / n_c) if n_c else np.inf
+    if start_residual <= options.newton_first_below:
+        x_new, state, its, ok = newton_polish(
+            x_long, diameters, box_length, options.tolerance, options.newton_first_iterations,
+            options.max_contact_changes, options.skin / 6,
+        )
+        newton_iterations += its
+        best_residual = min(best_residual, state.residual)
+        if ok:
+            return finish(x_new, state, True)
+    fire_tol = options.fire_tolerance
+    for _attempt in range(options.fire_retries + 1):
+        budget = options.max_fire_iterations - fire_iterations
+        x64, its, status, fire_res, evals = fire(
+            x_long.astype(np.float64), diameters, box_length, fire_tol, budget, options.fire, options.skin
+        )
+        fire_iterations += its
+        pair_evals += evals
+        x_long = x64.astype(LONG)
+        if status == 2:
+            pairs = build_pairs(x64, diameters, box_length, 0.0)
+            state = _extended_state(x_long, diameters, box_length, pairs)
+            return finish(x_long, state, False)
+        best_residual = min(best_residual, fire_res)
+        if status == 1:
+            break
+        x_new, state, its, ok = newton_polish(
+            x_long, diameters, box_length, options.tolerance, options.max_newton_iterations,
+            options.max_contact_changes, options.skin / 6,
+        )
+        newton_iterations += its
+        best_residual = min(best_residual, state.residual)
+        if ok:
+            return finish(x_new, state, True)
+        if not state.stable.any() and status == 0:
+            return finish(x_long, state, False)
+        fire_tol *= 0.1
+    raise MinimizationError(
+        f"minimisation did not converge: residual reached {best_residual:.3g} (target"
+        f" {options.tolerance:.3g}) after {fire_iterations} FIRE and {newton_iterations} Newton"
+        f" iterations (FIRE budget {options.max_fire_iterations})",
+        best_residual, fire_iterations, newton_iterations,
+    )

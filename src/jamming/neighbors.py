@@ -1,0 +1,158 @@
+"""Verlet neighbour lists for soft spheres in a periodic hypercubic box, any d from 2 to 8.
+
+A Verlet list holds every pair (i < j) closer than s_ij + skin, where s_ij = (D_i + D_j)/2.
+It stays valid until some particle has moved more than skin/2 since the build. The build
+uses a cell list when the box holds at least 3 cells of side max(D) + skin per dimension;
+otherwise (d = 5 boxes are only ~5 diameters wide) every cell would neighbour every
+other one, so a plain O(N^2) loop over pairs is both simpler and faster.
+
+Kernels are Numba ``@njit(cache=True)`` loops over plain arrays, so the minimiser can
+rebuild lists inside its own compiled loop.
+
+This module must not compute energies or forces: it only says which pairs to look at.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DEFAULT_SKIN = 0.3  # in units of the smallest diameter
+
+
+@njit(cache=True)
+def _pair_close(positions, diameters, box_length, i, j, skin):
+    d = positions.shape[1]
+    r2 = 0.0
+    for a in range(d):
+        dx = positions[j, a] - positions[i, a]
+        dx -= box_length * np.floor(dx / box_length + 0.5)
+        r2 += dx * dx
+    cut = 0.5 * (diameters[i] + diameters[j]) + skin
+    return r2 < cut * cut
+
+
+@njit(cache=True)
+def _brute_force_pairs(positions, diameters, box_length, skin):
+    n = positions.shape[0]
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if _pair_close(positions, diameters, box_length, i, j, skin):
+                count += 1
+    pairs = np.empty((count, 2), dtype=np.int64)
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if _pair_close(positions, diameters, box_length, i, j, skin):
+                pairs[k, 0] = i
+                pairs[k, 1] = j
+                k += 1
+    return pairs
+
+
+@njit(cache=True)
+def _cell_pairs(positions, diameters, box_length, skin, m):
+    """Pairs via a cell list with m >= 3 cells per side (3^d neighbour cells each)."""
+    n, d = positions.shape
+    n_cells = m**d
+    cell = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = 0
+        stride = 1
+        for a in range(d):
+            x = positions[i, a] - box_length * np.floor(positions[i, a] / box_length)
+            ca = int(x / box_length * m)
+            if ca >= m:
+                ca = m - 1
+            if ca < 0:
+                ca = 0
+            c += ca * stride
+            stride *= m
+        cell[i] = c
+    order = np.argsort(cell, kind="mergesort")
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for i in range(n):
+        start[cell[i] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    n_off = 3**d
+    offsets = np.empty((n_off, d), dtype=np.int64)
+    for o in range(n_off):
+        rem = o
+        for a in range(d):
+            offsets[o, a] = rem % 3 - 1
+            rem //= 3
+    coords = np.empty(d, dtype=np.int64)
+    # Two passes (count, then fill) keep the kernel free of growable containers.
+    count = 0
+    for pass_ in range(2):
+        if pass_ == 1:
+            pairs = np.empty((count, 2), dtype=np.int64)
+        k = 0
+        for i in range(n):
+            rem = cell[i]
+            for a in range(d):
+                coords[a] = rem % m
+                rem //= m
+            for o in range(n_off):
+                c = 0
+                stride = 1
+                for a in range(d):
+                    ca = (coords[a] + offsets[o, a]) % m
+                    c += ca * stride
+                    stride *= m
+                for q in range(start[c], start[c + 1]):
+                    j = order[q]
+                    if j <= i:
+                        continue
+                    if _pair_close(positions, diameters, box_length, i, j, skin):
+                        if pass_ == 1:
+                            pairs[k, 0] = i
+                            pairs[k, 1] = j
+                        k += 1
+        count = k
+    # Sorted by (i, j) so that the list, and every sum over it, is independent of the cells.
+    key = pairs[:, 0] * n + pairs[:, 1]
+    return pairs[np.argsort(key, kind="mergesort")]
+
+
+@njit(cache=True)
+def cells_per_side(diameters, box_length, skin):
+    return int(box_length / (diameters.max() + skin))
+
+
+@njit(cache=True)
+def build_pairs(positions, diameters, box_length, skin):
+    """All pairs (i < j, sorted) with minimum-image distance below s_ij + skin."""
+    m = cells_per_side(diameters, box_length, skin)
+    if m >= 3:
+        return _cell_pairs(positions, diameters, box_length, skin, m)
+    return _brute_force_pairs(positions, diameters, box_length, skin)
+
+
+@njit(cache=True)
+def max_displacement_sq(positions, reference):
+    n, d = positions.shape
+    best = 0.0
+    for i in range(n):
+        s = 0.0
+        for a in range(d):
+            dx = positions[i, a] - reference[i, a]
+            s += dx * dx
+        if s > best:
+            best = s
+    return best
+
+
+def verlet_pairs(positions, diameters, box_length, skin: float | None = None) -> np.ndarray:
+    """Verlet list (n_pairs, 2) int64 with i < j; skin defaults to 0.3 smallest diameters."""
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    if positions.ndim != 2 or not 2 <= positions.shape[1] <= 8:
+        raise ValueError(f"positions must be (N, d) with 2 <= d <= 8, got shape {positions.shape}")
+    if skin is None:
+        skin = DEFAULT_SKIN * float(diameters.min())
+    if skin < 0:
+        raise ValueError(f"skin must be >= 0, got {skin!r}")
+    return build_pairs(positions, diameters, float(box_length), float(skin))

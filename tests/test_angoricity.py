@@ -1,0 +1,483 @@
+"""Angoricity estimators on synthetic data with known answers (notes T1-T9).
+
+Gamma-distributed local pressures Pi ~ Gamma(k, rate alpha) are exactly of the form
+Omega(Pi) exp(-alpha Pi) with Omega = Pi^(k-1): the rate is the angoricity.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from jamming import io
+from jamming.angoricity import (
+    METHODS,
+    Ensemble,
+    OverlapError,
+    analyze,
+    angoricity_curve,
+    chain,
+    fit_angoricity,
+    fit_curve,
+    logistic_newton,
+    pair_difference,
+)
+
+K = 70  # shape: A = 0.7 d m with d = 2, m = 50
+A_TRUE, PC_TRUE = 70.0, 1e-3
+
+
+def alpha_model(P, A=A_TRUE, Pc=PC_TRUE):
+    P = np.asarray(P, dtype=float)
+    return A * (1 / P + 1 / np.sqrt(Pc * P))
+
+
+def gamma_ladder(rng, P, n, k=K):
+    return [rng.gamma(k, 1.0 / a, n) for a in alpha_model(P)]
+
+
+def theory_sd(n, k=K, alpha=70.0):
+    """Cramer-Rao SD of Delta alpha for two gammas: sqrt(2/n) / sigma_Pi."""
+    return math.sqrt(2.0 / n) / (math.sqrt(k) / alpha)
+
+
+# ------------------------------------------------------------------ logistic kernel
+
+
+def test_logistic_newton_matches_numpy_reference():
+    """The Numba Newton kernel against a plain-NumPy IRLS written independently."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.normal(0, 1, 400), rng.normal(0.7, 1.2, 300)])
+    y = np.concatenate([np.zeros(400), np.ones(300)])
+    w = rng.integers(1, 4, x.size).astype(float)
+    X = np.column_stack([np.ones_like(x), x, x**2])
+    beta, cov, ok, _ = logistic_newton(X, y, w, np.zeros(3))
+    ref = np.zeros(3)
+    for _ in range(50):
+        p = 1 / (1 + np.exp(-X @ ref))
+        H = X.T @ (X * (w * p * (1 - p))[:, None])
+        ref = ref + np.linalg.solve(H, X.T @ (w * (y - p)))
+    p = 1 / (1 + np.exp(-X @ ref))
+    H = X.T @ (X * (w * p * (1 - p))[:, None])
+    assert ok
+    np.testing.assert_allclose(beta, ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, np.linalg.inv(H), rtol=1e-8)
+
+
+# ------------------------------------------------------------------ T1 one pair
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_pair_recovers_difference_within_stated_uncertainty(method):
+    rng = np.random.default_rng(11)
+    n, a1, a2 = 5000, 70.0, 70.0 / 1.023
+    r = pair_difference(rng.gamma(K, 1 / a1, n), rng.gamma(K, 1 / a2, n), method)
+    sd = theory_sd(n)
+    assert abs(r.value - (a2 - a1)) < 4 * sd
+    # The stated (iid) stderr is the Cramer-Rao one for these independent samples.
+    assert r.stderr == pytest.approx(sd, rel=0.15)
+    assert r.diagnostics.separation == pytest.approx(0.023 * math.sqrt(K), rel=0.3)
+    assert not r.diagnostics.shape_changed
+
+
+@pytest.mark.slow
+def test_pair_logistic_unbiased_and_stderr_honest_over_seeds():
+    n, a1, a2 = 1000, 70.0, 70.0 / 1.023
+    values, errs = [], []
+    for seed in range(200):
+        rng = np.random.default_rng(1000 + seed)
+        r = pair_difference(rng.gamma(K, 1 / a1, n), rng.gamma(K, 1 / a2, n), shape_test=False)
+        values.append(r.value)
+        errs.append(r.stderr)
+    values = np.array(values)
+    se_mean = values.std(ddof=1) / math.sqrt(values.size)
+    assert abs(values.mean() - (a2 - a1)) < 3 * se_mean
+    assert np.mean(errs) == pytest.approx(values.std(ddof=1), rel=0.15)
+
+
+# ------------------------------------------------------------------ T2/T3 ladders
+
+
+P_LADDER = np.logspace(-4, -2, 41)  # 20 per decade, crossover inside
+
+
+def test_ladder_recovers_A_and_Pc_logistic_and_variance():
+    rng = np.random.default_rng(5)
+    states = gamma_ladder(rng, P_LADDER, 5000)
+    truth = alpha_model(P_LADDER)
+    span = truth[0] - truth[-1]
+    for method in ("logistic", "variance"):
+        lad = chain(states, P_LADDER, method, shape_test=False)
+        end = lad.alpha[-1] - (truth[-1] - truth[0])
+        assert abs(end) < 0.02 * span, method
+        fit = fit_angoricity(lad.P, lad.alpha, lad.step_stderr)
+        assert fit.A == pytest.approx(A_TRUE, rel=0.03), method
+        assert fit.P_c == pytest.approx(PC_TRUE, rel=0.15), method
+        # The iid step errors are right for iid samples: chi2/dof ~ 1.
+        assert 0.5 < fit.chi2_dof < 1.6, method
+
+
+def test_histogram_bias_is_visible_and_logistic_is_not():
+    """Few samples, fine ladder: the paper's histogram method flattens every step."""
+    rng = np.random.default_rng(8)
+    P = np.logspace(-4, -2, 101)
+    states = gamma_ladder(rng, P, 200)
+    hist10 = chain(states, P, "histogram", bins=10, shape_test=False)
+    hist30 = chain(states, P, "histogram", bins=30, shape_test=False)
+    logi = chain(states, P, "logistic", shape_test=False)
+    true_end = alpha_model(P)[-1] - alpha_model(P)[0]
+    # Measured over seeds 0-3: 10 bins 9-14% low, 30 bins 23-33% low, logistic +0-2%.
+    assert hist10.alpha[-1] / true_end < 0.95
+    assert hist30.alpha[-1] / true_end < 0.85
+    assert logi.alpha[-1] / true_end == pytest.approx(1.0, abs=0.03)
+
+
+def sample_gaussian_tail(rng, alpha, n, c, k=K):
+    """Inverse-CDF samples of g(Pi) = Pi^(k-1) exp(-c Pi^2) tilted by exp(-alpha Pi)."""
+    mean = k / alpha
+    grid = np.linspace(mean * 0.2, mean * 2.5, 20001)
+    logp = (k - 1) * np.log(grid) - c * grid**2 - alpha * grid
+    p = np.exp(logp - logp.max())
+    cdf = np.cumsum(p)
+    cdf /= cdf[-1]
+    return np.interp(rng.uniform(size=n), cdf, grid)
+
+
+def test_nongamma_density_of_states_logistic_recovers_and_gamma_fit_does_not():
+    rng = np.random.default_rng(9)
+    P = np.logspace(-4, -2, 21)
+    alpha = alpha_model(P)
+    c = 0.25 * alpha.min() ** 2 / K
+    states = [sample_gaussian_tail(rng, a, 5000, c) for a in alpha]
+    lad = chain(states, P, "logistic", shape_test=False)
+    fit = fit_angoricity(lad.P, lad.alpha, lad.step_stderr)
+    assert fit.A == pytest.approx(A_TRUE, rel=0.03)
+    assert fit.P_c == pytest.approx(PC_TRUE, rel=0.15)
+    # A per-state parametric gamma (rate = k_hat / mean) is far off: nobody should
+    # "simplify" to it. Moment estimate of the shape, as close to the MLE here.
+    rates = np.array([s.mean() / s.var() for s in states])
+    param = fit_angoricity(P, rates - rates[0])
+    # Measured: A about 50% high and no crossover at all (c1 < 0).
+    assert param.A / A_TRUE - 1 > 0.15
+    assert not (PC_TRUE / 3 < param.P_c < 3 * PC_TRUE)
+
+
+# ------------------------------------------------------------------ T4 the fit
+
+
+def test_fit_noiseless_exact_and_range():
+    P = np.logspace(-6, -1, 60)
+    alpha = alpha_model(P, A=123.4, Pc=3.3e-4) - 5.67e7
+    fit = fit_angoricity(P, alpha)
+    assert fit.A == pytest.approx(123.4, rel=1e-10)
+    assert fit.P_c == pytest.approx(3.3e-4, rel=1e-10)
+    assert fit.offset == pytest.approx(-5.67e7, rel=1e-10)
+    # A range: corrupt the high end; a fit below it is still exact.
+    bad = alpha.copy()
+    bad[P > 1e-2] += 1e5
+    part = fit_angoricity(P, bad, P_max=1e-2)
+    assert part.A == pytest.approx(123.4, rel=1e-10)
+    assert part.P_max == 1e-2 and part.n_points == int((P <= 1e-2).sum())
+    with pytest.raises(ValueError, match="fit range"):
+        fit_angoricity(P, alpha, P_min=0.5, P_max=0.9)
+    with pytest.raises(ValueError, match="ascending"):
+        fit_angoricity(P[::-1], alpha[::-1])
+
+
+def test_fit_pure_inverse_pressure_has_no_crossover():
+    P = np.logspace(-5, -2, 20)
+    fit = fit_angoricity(P, 50 / P)
+    assert fit.A == pytest.approx(50, rel=1e-10)
+    assert abs(fit.c1) < 1e-6 * 50 / math.sqrt(P.min()) or math.isnan(fit.P_c)
+
+
+# ------------------------------------------------------------------ T5 invariances
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_invariances_scale_reverse_permute(method):
+    rng = np.random.default_rng(12)
+    xi, xj = rng.gamma(K, 1 / 70, 3000), rng.gamma(K, 1 / 67, 3000)
+    base = pair_difference(xi, xj, method)
+    scaled = pair_difference(2.5e-7 * xi, 2.5e-7 * xj, method)
+    assert scaled.value == pytest.approx(base.value / 2.5e-7, rel=1e-9)
+    assert scaled.stderr == pytest.approx(base.stderr / 2.5e-7, rel=1e-9)
+    assert pair_difference(xj, xi, method).value == pytest.approx(-base.value, rel=1e-9)
+    perm = pair_difference(rng.permutation(xi), rng.permutation(xj), method)
+    assert perm.value == pytest.approx(base.value, rel=1e-9)
+
+
+def test_reversed_ladder_flips_sign_and_reference_is_lowest_pressure():
+    rng = np.random.default_rng(13)
+    P = np.logspace(-3, -2, 11)
+    states = gamma_ladder(rng, P, 2000)
+    up = chain(states, P, shape_test=False)
+    assert up.alpha[0] == 0.0 and np.all(np.diff(up.alpha) < 0)  # alpha falls with P
+    # Walking down instead: every difference from the top, summed, is minus the total.
+    down = sum(pair_difference(states[a + 1], states[a], shape_test=False).value
+               for a in range(P.size - 1))
+    assert down == pytest.approx(-up.alpha[-1], rel=1e-9)
+    # Input order does not matter: chain sorts by P.
+    shuffled = np.random.default_rng(0).permutation(P.size)
+    again = chain([states[i] for i in shuffled], P[shuffled], shape_test=False)
+    np.testing.assert_allclose(again.alpha, up.alpha, rtol=1e-12)
+
+
+# ------------------------------------------------------------------ T6 failures
+
+
+@pytest.mark.parametrize("method", ["logistic", "histogram", "variance"])
+def test_no_overlap_raises_naming_both_pressures(method):
+    rng = np.random.default_rng(14)
+    xi, xj = rng.gamma(K, 1 / 70, 5000), rng.gamma(K, 3 / 70, 5000)
+    with pytest.raises(OverlapError, match=r"P=0\.001.*P=0\.003"):
+        pair_difference(xi, xj, method, P_i=1e-3, P_j=3e-3)
+    with pytest.raises(OverlapError):
+        pair_difference(rng.uniform(0, 1, 500), rng.uniform(2, 3, 500), method)
+
+
+def test_variance_without_overlap_returns_exact_value_and_reports_it():
+    rng = np.random.default_rng(15)
+    xi, xj = rng.gamma(K, 1 / 70, 5000), rng.gamma(K, 3 / 70, 5000)
+    r = pair_difference(xi, xj, "variance", require_overlap=False)
+    assert r.value == pytest.approx(70 / 3 - 70, rel=0.03)
+    assert r.diagnostics.overlap_i < 0.01 and r.diagnostics.separation > 5
+    with pytest.raises(ValueError, match="only allowed"):
+        pair_difference(xi, xj, "logistic", require_overlap=False)
+
+
+def test_near_separation_raises_for_logistic():
+    rng = np.random.default_rng(16)
+    xi = np.concatenate([rng.uniform(0, 1, 3000), np.linspace(0.999, 1.0, 12)])
+    xj = np.concatenate([rng.uniform(1, 2, 3000), np.linspace(0.999, 1.0, 12)])
+    with pytest.raises(OverlapError, match="separate"):
+        pair_difference(xi, xj, "logistic", P_i=1.0, P_j=2.0, shape_test=False)
+
+
+def test_histogram_needs_three_populated_bins():
+    rng = np.random.default_rng(17)
+    xi, xj = rng.gamma(K, 1 / 70, 400), rng.gamma(K, 1 / 55, 400)
+    with pytest.raises(OverlapError, match="histogram bins"):
+        pair_difference(xi, xj, "histogram", bins=10, min_count=60)
+
+
+def test_bad_arguments():
+    x = np.ones(10) + np.arange(10)
+    with pytest.raises(ValueError, match="method"):
+        pair_difference(x, x, "bayes")
+    with pytest.raises(ValueError, match="NaN"):
+        pair_difference(np.array([1.0, np.nan, 2.0]), x)
+    with pytest.raises(ValueError, match="at least 2"):
+        pair_difference([1.0], x)
+    with pytest.raises(ValueError, match="weights"):
+        pair_difference(x, x, weights_i=-np.ones(10))
+    with pytest.raises(ValueError, match="zero variance"):
+        pair_difference(np.ones(10), x)
+
+
+# ------------------------------------------------------------------ T7 shape change
+
+
+def test_shape_change_apparent_value_and_flag():
+    rng = np.random.default_rng(18)
+    n = 100_000
+    xi, xj = rng.gamma(70, 1 / 70, n), rng.gamma(71, 1.023 / 70, n)
+    true_tilt = 70 / 1.023 - 70
+    apparent = true_tilt - 1.0 / 1.0  # Delta alpha - Delta k / <Pi>_i
+    for method in ("logistic", "variance"):
+        r = pair_difference(xi, xj, method, shape_test=False)
+        assert r.value == pytest.approx(apparent, rel=0.05), method
+    xi, xj = rng.gamma(70, 1.0, 20000), rng.gamma(75, 1.0, 20000)
+    r = pair_difference(xi, xj)
+    assert r.diagnostics.shape_changed and r.diagnostics.shape_z > 3
+    assert r.diagnostics.shape_dk == pytest.approx(5, abs=3 * r.diagnostics.shape_dk_stderr)
+    assert r.diagnostics.k_eff_j - r.diagnostics.k_eff_i == pytest.approx(5, abs=2.5)
+
+
+def test_no_shape_flag_for_pure_tilts_along_a_ladder():
+    rng = np.random.default_rng(19)
+    P = np.logspace(-3, -2, 21)
+    lad = chain(gamma_ladder(rng, P, 3000), P)
+    flagged = sum(p.diagnostics.shape_changed for p in lad.pairs)
+    assert flagged <= 1 and abs(lad.shape_z_total) < 3
+
+
+# ------------------------------------------------------------------ T9 TI failure
+
+
+def test_sharp_crossover_breaks_variance_not_logistic():
+    """Omega = Pi^69 + c Pi^89: the state mixes Gamma(70) and Gamma(90), 50/50 at alpha*."""
+    rng = np.random.default_rng(20)
+    a_star, lam, n = 1.0, 1.26, 40000
+    log_c = math.lgamma(70) - math.lgamma(90) + 20 * math.log(a_star)  # equal weights at a*
+
+    def sample(alpha):
+        lw70 = math.lgamma(70) - 70 * math.log(alpha)
+        lw90 = log_c + math.lgamma(90) - 90 * math.log(alpha)
+        p90 = 1 / (1 + math.exp(lw70 - lw90))
+        heavy = rng.uniform(size=n) < p90
+        return np.where(heavy, rng.gamma(90, 1 / alpha, n), rng.gamma(70, 1 / alpha, n))
+
+    a1, a2 = a_star * math.sqrt(lam), a_star / math.sqrt(lam)
+    xi, xj = sample(a1), sample(a2)
+    truth = a2 - a1
+    logi = pair_difference(xi, xj, "logistic", shape_test=False)
+    var = pair_difference(xi, xj, "variance", shape_test=False)
+    assert logi.value == pytest.approx(truth, rel=0.03)
+    assert var.value / truth - 1 > 0.2
+    # The cross-check fires: the two disagree by many standard errors.
+    assert abs(var.value - logi.value) > 5 * logi.stderr
+
+
+# ------------------------------------------------------------------ T8 correlated clusters
+
+
+def lattice_clusters(rng, alpha, n_packings, n_clusters, L=32):
+    """Overlapping clusters: per-site iid Gamma(k1) on an L x L torus, a cluster = 49 sites
+    within lattice distance 4 of a random centre, so each cluster is exactly Gamma(70, alpha)."""
+    offsets = [(a, b) for a in range(-4, 5) for b in range(-4, 5) if a * a + b * b <= 16]
+    assert len(offsets) == 49
+    out = []
+    for _ in range(n_packings):
+        field = rng.gamma(K / 49, 1 / alpha, (L, L))
+        G = sum(np.roll(field, o, axis=(0, 1)) for o in offsets)
+        idx = rng.integers(0, L * L, n_clusters)
+        out.append(G.ravel()[idx])
+    return out
+
+
+@pytest.mark.slow
+def test_series_bootstrap_is_honest_and_cluster_bootstrap_is_not():
+    a1, a2 = 70.0, 70.0 / 1.023
+    truth = a2 - a1
+    rng = np.random.default_rng(21)
+    # Many packings x few clusters: the series bootstrap matches the true spread.
+    values, boot_se = [], []
+    for _ in range(60):
+        si, sj = lattice_clusters(rng, a1, 40, 50), lattice_clusters(rng, a2, 40, 50)
+        ens = Ensemble(np.array([0, 1]), np.array([1.0, 1.023]),
+                       [[x, y] for x, y in zip(si, sj)])
+        curve = angoricity_curve(ens, "logistic", n_bootstrap=100, rng=rng)
+        values.append(curve.alpha[1])
+        boot_se.append(curve.alpha_err[1])
+    values = np.array(values)
+    true_sd = values.std(ddof=1)
+    assert abs(values.mean() - truth) < 3 * true_sd / math.sqrt(values.size)
+    assert 1 / 1.5 < np.mean(boot_se) / true_sd < 1.5
+    # One packing x 2000 clusters: resampling clusters (or the iid stderr) is far too small.
+    values, cluster_se, iid_se = [], [], []
+    for rep in range(60):
+        xi = lattice_clusters(rng, a1, 1, 2000)[0]
+        xj = lattice_clusters(rng, a2, 1, 2000)[0]
+        r = pair_difference(xi, xj, shape_test=False)
+        values.append(r.value)
+        iid_se.append(r.stderr)
+        if rep < 5:
+            boots = [pair_difference(rng.choice(xi, xi.size), rng.choice(xj, xj.size),
+                                     shape_test=False).value for _ in range(100)]
+            cluster_se.append(np.std(boots, ddof=1))
+    true_sd = np.std(values, ddof=1)
+    assert true_sd / np.mean(cluster_se) > 3
+    assert true_sd / np.mean(iid_se) > 3
+
+
+# ------------------------------------------------------------------ ensemble + outputs
+
+
+class FakeSeries:
+    def __init__(self, P, samples, d=2, m=50, ks=None):
+        ks = np.arange(len(P)) if ks is None else np.asarray(ks)
+        self.table = pd.DataFrame({"k": ks, "P": P})
+        self._s = {int(k): s for k, s in zip(ks, samples)}
+        self.attrs = {"d": d, "m": m, "N": 1024}
+
+    def samples(self, k):
+        return self._s[int(k)]
+
+
+def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
+    rng = np.random.default_rng(22)
+    P = np.logspace(-4, -2, 21)
+    series = [FakeSeries(P * (1 + 1e-6 * rng.normal(size=P.size)), gamma_ladder(rng, P, 400))
+              for _ in range(6)]
+    # One series misses its lowest step: pairs use only the series having both steps.
+    series[0] = FakeSeries(P[1:], series[0]._s and [series[0]._s[k] for k in range(1, 21)],
+                           ks=np.arange(1, 21))
+    frame, doc = analyze(series, n_bootstrap=40, seed=1)
+    assert set(frame["estimator"]) == set(METHODS)
+    main = frame[frame.estimator == "logistic"]
+    assert list(main["k"]) == list(range(21)) and main["alpha"].iloc[0] == 0.0
+    assert main["step_n_series"].iloc[1] == 5 and main["step_n_series"].iloc[2] == 6
+    assert np.all(main["alpha_err"].iloc[1:] > 0)
+    # Independent samples here, so the iid step errors are right and the bootstrap spread
+    # of alpha sits a little below their random-walk sum (chained errors partly
+    # telescope: measured 0.76 of it on gamma ladders).
+    walk = np.sqrt(np.cumsum(main["step_stderr_iid"].iloc[1:] ** 2))
+    ratio = main["alpha_err"].iloc[1:] / walk
+    assert 0.5 < ratio.median() < 1.1
+    assert doc["main_estimator"] == "logistic" and doc["A"] == doc["estimators"]["logistic"]["A"]
+    assert doc["A"] == pytest.approx(A_TRUE, rel=0.05)
+    assert doc["A_over_dm"] == pytest.approx(doc["A"] / 100)
+    assert doc["A_err"] > 0 and doc["A_ci"][0] < doc["A"] < doc["A_ci"][1]
+    assert doc["P_c_err"] > 0 and doc["n_bootstrap"] == 40 and doc["n_series"] == 6
+    # Histogram error bars are honest but its A is biased low at 2400 samples per step.
+    assert doc["estimators"]["histogram"]["A"] < doc["A"]
+    record = io.provenance("test", 0)
+    io.write_json(tmp_path / "fit.json", doc, "angoricity_fit", record)
+    back = io.read_json(tmp_path / "fit.json", "angoricity_fit")
+    assert back["A"] == pytest.approx(doc["A"])
+
+
+def test_single_series_says_so_instead_of_a_small_error():
+    rng = np.random.default_rng(23)
+    P = np.logspace(-4, -2, 11)
+    frame, doc = analyze([FakeSeries(P, gamma_ladder(rng, P, 500))], ["logistic"], n_bootstrap=50)
+    assert frame["alpha_err"].isna().all() and doc["A_err"] is None and doc["P_c_err"] is None
+    assert "one series" in doc["note"] and doc["n_series"] == 1
+
+
+def test_fit_curve_bootstrap_intervals_cover_truth():
+    rng = np.random.default_rng(24)
+    P = np.logspace(-4, -2, 21)
+    ens = Ensemble(np.arange(21), P, [gamma_ladder(rng, P, 500) for _ in range(10)])
+    curve = angoricity_curve(ens, "variance", n_bootstrap=100, rng=rng)
+    out = fit_curve(curve, d=2, m=50)
+    assert out["A_ci"][0] < A_TRUE < out["A_ci"][1]
+    assert out["P_c_ci"][0] < PC_TRUE < out["P_c_ci"][1]
+    assert out["A_err"] == pytest.approx(A_TRUE * 0.01 * math.sqrt(5000 / 5000), rel=1.0)
+
+
+def test_cli_angoricity_end_to_end(tmp_path):
+    from jamming.cli import main
+    from jamming.localpressure import LocalPressureSeries, write_samples
+
+    rng = np.random.default_rng(25)
+    P = np.logspace(-4, -2, 11)
+    paths = []
+    for seed in range(3):
+        samples = gamma_ladder(rng, P, 500)
+        table = pd.DataFrame({"k": np.arange(11), "P": P, "m": 50, "kappa": 0.6,
+                              "n_clusters": 500, "mean_pi": [s.mean() for s in samples]})
+        series = LocalPressureSeries(
+            table, dict(enumerate(samples)), {k: np.arange(500) for k in range(11)},
+            {"kappa": 0.6, "m": 50, "d": 2, "N": 256, "seed": seed})
+        path = tmp_path / f"seed{seed}.h5"
+        write_samples(path, series, io.provenance("cfg", seed))
+        paths.append(str(path))
+    curve, fit = tmp_path / "N256.csv", tmp_path / "N256_fit.json"
+    rc = main(["angoricity", "--inputs", *paths, "--curve", str(curve), "--fit", str(fit),
+               "--n-bootstrap", "20", "--config-hash", "cfg", "--fit-P-max", "1e-2"])
+    assert rc == 0
+    frame, record = io.read_csv(curve, "angoricity_curve")
+    assert record["config_hash"] == "cfg"
+    assert {"estimator", "P", "alpha", "alpha_err", "n_series"} <= set(frame.columns)
+    doc = json.loads(fit.read_text())
+    assert doc["jamming_kind"] == "angoricity_fit" and doc["N"] == 256 and doc["d"] == 2
+    assert doc["fit_P_max"] == 1e-2 and doc["A_err"] is not None
+    # Bad input: main estimator not computed.
+    assert main(["angoricity", "--inputs", *paths, "--curve", str(curve), "--fit", str(fit),
+                 "--estimators", "variance", "--main-estimator", "logistic"]) == 2

@@ -1,0 +1,424 @@
+"""The workflow on a real SLURM cluster, its SLURM profile, and the cluster cost model.
+
+- ``test_slurm_profile_dry_run``: every scene plans under ``--workflow-profile
+  profiles/slurm`` and every job asks for memory and a walltime within the cap (no
+  SLURM or root needed).
+- ``test_ci_scene_on_slurm_and_fault_recovery`` (marker ``cluster``): starts a private
+  one-node SLURM cluster (tests/cluster/start_slurm.sh; root + Debian packages), runs
+  the default target of configs/ci.yaml through ``--executor slurm``, and checks that
+  every output exists and holds the numbers of a local run. Then it cancels a running
+  ladder job with scancel, reruns, and shows that the checkpointed steps were kept (not
+  recomputed) and that the result equals an uninterrupted run. Skipped with the reason
+  where no cluster can be started (not root, no apt-get and no SLURM).
+- The cost model of jamming.cluster (step counts, scaling with N, d and attempt).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from jamming import cluster
+from jamming.config import load_scene
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SNAKEMAKE = BIN / "snakemake"
+SCRIPTS = REPO / "tests" / "cluster"
+SCENES = ["config.yaml", *sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").glob("*.yaml"))]
+
+# Each snakemake call on the cluster is wrapped in `timeout -s INT` (the SLURM plugin
+# ignores SIGTERM while it polls); seconds, overridable for slow machines.
+RUN_TIMEOUT = int(os.environ.get("JAMMING_CLUSTER_RUN_TIMEOUT", "420"))
+# Fast polling for a one-node test cluster (a real cluster keeps the profile's values).
+FAST_POLLING = [
+    "--slurm-init-seconds-before-status-checks", "2",
+    "--seconds-between-status-checks", "2",
+    "--latency-wait", "10",
+]
+
+
+def _run(args, cwd, env=None, timeout=None):
+    return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def _tail(run, n=6000):
+    return f"exit {run.returncode}\n--- stdout\n{run.stdout[-n:]}\n--- stderr\n{run.stderr[-n:]}"
+
+
+# --- the SLURM profile, everywhere -----------------------------------------------------
+
+def _dry_run_jobs(text: str) -> list[dict]:
+    """(rule, resources) of every job a dry run prints."""
+    jobs = []
+    for block in re.split(r"\n(?=(?:local)?rule \w+:)", text):
+        head = re.match(r"(?:local)?rule (\w+):", block)
+        res = re.search(r"^\s+resources: (.*)$", block, re.M)
+        if head and res:
+            resources = dict(item.split("=", 1) for item in res.group(1).split(", ") if "=" in item)
+            jobs.append({"rule": head.group(1), "resources": resources})
+    return jobs
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_slurm_profile_dry_run(tmp_path, scene):
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
+    run = _run(
+        [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-n", "--workflow-profile",
+         str(REPO / "profiles/slurm"), "--configfile", str(REPO / scene)],
+        cwd=tmp_path, env=env, timeout=300,
+    )
+    assert run.returncode == 0, _tail(run)
+    text = run.stdout + run.stderr
+    jobs = _dry_run_jobs(text)
+    assert jobs, f"dry run of {scene} printed no jobs:\n{text[-3000:]}"
+    cap = cluster.max_runtime_minutes()
+    for job in jobs:
+        if job["rule"] == "all":
+            continue
+        res = job["resources"]
+        assert "mem_mb" in res and "runtime" in res, job
+        runtime = int(float(res["runtime"]))
+        assert 1 <= runtime <= cap, f"{scene}: {job['rule']} asks for {runtime} min (cap {cap})"
+        assert 100 <= int(float(res["mem_mb"])) <= 256_000, job
+
+
+def test_slurm_profile_is_opt_in():
+    """The profile must not apply by itself: nothing in a default profile location."""
+    assert not (REPO / "profiles" / "default").exists()
+    profile = yaml.safe_load((REPO / "profiles/slurm/config.yaml").read_text())
+    assert profile["executor"] == "slurm"
+    assert profile["slurm-status-command"] == "squeue"
+    assert profile["rerun-incomplete"] is True and profile["retries"] >= 1
+    # Account and partition are the user's, never the repository's.
+    text = json.dumps(profile)
+    assert "slurm_account" not in text and "slurm_partition" not in text
+
+
+# --- the cost model --------------------------------------------------------------------
+
+PAPER = load_scene(REPO / "configs/paper.yaml")
+
+
+def test_ladder_steps_follow_delta_z_scaling():
+    packing = {"P_max": 1.0, "n_per_decade": 100, "P_floor": 1e-12}
+    # Delta Z = B N sqrt(P) = 1 at P = (B N)^-2: d = 3, N = 256 -> 4.24e-7, 6.37 decades.
+    assert cluster.lowest_pressure(3, 256, packing) == pytest.approx((6.0 * 256) ** -2)
+    assert cluster.ladder_steps(3, 256, packing) == math.ceil(100 * 2 * math.log10(6.0 * 256)) + 1
+    # Each 4x in N adds 2 log10(4) decades below; the steps with Delta Z <= 100 do not
+    # depend on N or d (Delta Z from 1 to 101 is 2 log10(101) decades).
+    assert cluster.ladder_steps(3, 1024, packing) - cluster.ladder_steps(3, 256, packing) in (120, 121, 122)
+    for d, n in [(2, 256), (3, 4096), (5, 1024)]:
+        assert cluster.small_delta_z_steps(d, n, packing, 100) == math.ceil(100 * 2 * math.log10(101)) + 1
+    # P_floor wins when it is above the isostatic end.
+    assert cluster.lowest_pressure(2, 4096, {**packing, "P_floor": 1e-3}) == 1e-3
+
+
+def test_requests_grow_with_size_and_attempt_and_respect_the_cap(monkeypatch):
+    for stage in ("packings", "rigidity", "forcevolume", "localpressure"):
+        small = cluster.estimated_minutes(stage, 2, 256, PAPER)
+        assert cluster.estimated_minutes(stage, 2, 1024, PAPER) > small
+        assert cluster.estimated_minutes(stage, 5, 256, PAPER) > small
+        assert cluster.mem_mb(stage, 5, 4096) > cluster.mem_mb(stage, 2, 256)
+        assert cluster.mem_mb(stage, 3, 256, attempt=2) == pytest.approx(1.5 * cluster.mem_mb(stage, 3, 256), abs=1)
+    first = cluster.runtime_minutes("packings", 2, 256, PAPER)
+    assert first == math.ceil(cluster.STARTUP_MINUTES + cluster.SAFETY * cluster.estimated_minutes("packings", 2, 256, PAPER))
+    assert cluster.runtime_minutes("packings", 2, 256, PAPER, attempt=2) in (2 * first - 1, 2 * first)
+    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == cluster.DEFAULT_MAX_RUNTIME_MIN
+    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "2880")
+    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == 2880
+
+
+def test_bad_input_is_refused_with_the_value(monkeypatch):
+    with pytest.raises(ValueError, match="stage='packing'"):
+        cluster.mem_mb("packing", 3, 256)
+    with pytest.raises(ValueError, match="attempt=0"):
+        cluster.runtime_minutes("packings", 3, 256, PAPER, attempt=0)
+    with pytest.raises(ValueError, match="N=1"):
+        cluster.mem_mb("packings", 3, 1)
+    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "a day")
+    with pytest.raises(ValueError, match="JAMMING_MAX_RUNTIME_MIN='a day'"):
+        cluster.max_runtime_minutes()
+
+
+def test_scene_estimate_counts_jobs():
+    est = cluster.scene_estimate(PAPER)
+    n_series = len(PAPER["systems"]) * len(PAPER["seeds"])
+    assert est["packings"]["jobs"] == n_series == 240
+    assert est["angoricity"]["jobs"] == len(PAPER["systems"])
+    assert est["scaling"]["jobs"] == est["figures"]["jobs"] == 1
+    assert all(v["core_hours"] > 0 for v in est.values())
+
+
+# --- comparing two results trees by their numbers -------------------------------------
+
+def _ignored(name: str) -> bool:
+    """Provenance and wall-clock timings differ between runs by design."""
+    return name.startswith("provenance") or name == "seconds" or name.endswith("_seconds") or name == "timings"
+
+
+def _equal(a, b) -> bool:
+    if isinstance(a, bytes):
+        a = a.decode()
+    if isinstance(b, bytes):
+        b = b.decode()
+    a_arr, b_arr = np.asarray(a), np.asarray(b)
+    if a_arr.dtype.names or b_arr.dtype.names:
+        if a_arr.dtype.names != b_arr.dtype.names or a_arr.shape != b_arr.shape:
+            return False
+        return all(_equal(a_arr[f], b_arr[f]) for f in a_arr.dtype.names if not _ignored(f))
+    if a_arr.shape != b_arr.shape:
+        return False
+    if a_arr.dtype.kind in "fc" or b_arr.dtype.kind in "fc":
+        return bool(np.array_equal(a_arr, b_arr, equal_nan=True))
+    return bool(np.array_equal(a_arr, b_arr))
+
+
+def _hdf5_differences(path_a: Path, path_b: Path) -> list[str]:
+    diffs = []
+    with h5py.File(path_a) as fa, h5py.File(path_b) as fb:
+        def compare(obj_a, obj_b, where):
+            attrs_a = {k for k in obj_a.attrs if not _ignored(k)}
+            attrs_b = {k for k in obj_b.attrs if not _ignored(k)}
+            if attrs_a != attrs_b:
+                diffs.append(f"{where}: attributes {sorted(attrs_a ^ attrs_b)} in one file only")
+            for key in sorted(attrs_a & attrs_b):
+                if not _equal(obj_a.attrs[key], obj_b.attrs[key]):
+                    diffs.append(f"{where}@{key}: {obj_a.attrs[key]!r} != {obj_b.attrs[key]!r}")
+            if isinstance(obj_a, h5py.Dataset):
+                if not _equal(obj_a[()], obj_b[()]):
+                    diffs.append(f"{where}: dataset values differ")
+                return
+            if set(obj_a) != set(obj_b):
+                diffs.append(f"{where}: members {sorted(set(obj_a) ^ set(obj_b))} in one file only")
+            for key in sorted(set(obj_a) & set(obj_b)):
+                if not _ignored(key):
+                    compare(obj_a[key], obj_b[key], f"{where}/{key}")
+
+        compare(fa, fb, path_a.name)
+    return diffs
+
+
+def _json_strip(doc):
+    if isinstance(doc, dict):
+        return {k: _json_strip(v) for k, v in doc.items() if not _ignored(k)}
+    if isinstance(doc, list):
+        return [_json_strip(v) for v in doc]
+    return doc
+
+
+def _file_differences(path_a: Path, path_b: Path) -> list[str]:
+    if path_a.suffix == ".h5":
+        return _hdf5_differences(path_a, path_b)
+    if path_a.suffix == ".csv":
+        frame_a = pd.read_csv(path_a, comment="#")
+        frame_b = pd.read_csv(path_b, comment="#")
+        keep = [c for c in frame_a.columns if not _ignored(c)]
+        if list(frame_a.columns) != list(frame_b.columns) or len(frame_a) != len(frame_b):
+            return [f"{path_a.name}: columns or rows differ"]
+        return [f"{path_a.name}:{c} differs" for c in keep
+                if not _equal(frame_a[c].to_numpy(), frame_b[c].to_numpy())]
+    if path_a.suffix == ".json":
+        a, b = (_json_strip(json.loads(p.read_text())) for p in (path_a, path_b))
+        return [] if a == b else [f"{path_a.name}: JSON content differs"]
+    # Figures and other binaries embed creation dates: they must exist and be non-empty.
+    return [] if path_b.stat().st_size > 0 else [f"{path_b}: empty"]
+
+
+def _compare_trees(reference: Path, other: Path) -> list[str]:
+    """Differences between two results/ trees (files missing on either side, numbers)."""
+    def files(root):
+        return {p.relative_to(root) for p in root.rglob("*") if p.is_file() and not p.name.startswith(".")}
+
+    ref_files, other_files = files(reference), files(other)
+    diffs = [f"missing on the cluster: {p}" for p in sorted(ref_files - other_files)]
+    diffs += [f"only on the cluster: {p}" for p in sorted(other_files - ref_files)]
+    for rel in sorted(ref_files & other_files):
+        diffs += [f"{rel}: {d}" for d in _file_differences(reference / rel, other / rel)]
+    return diffs
+
+
+def test_compare_trees_sees_a_changed_number_and_ignores_provenance(tmp_path):
+    """The comparison that the cluster test relies on can fail, and only on numbers."""
+    from jamming.io import hdf5_atomic, provenance, write_csv
+
+    for name, value, created in (("a", 1.0, "x"), ("b", 1.0, "y"), ("c", 1.0 + 1e-15, "x")):
+        root = tmp_path / name / "results"
+        record = {**provenance("h", 0), "created_utc": created}
+        with hdf5_atomic(root / "s.h5", "demo", record) as f:
+            f.create_dataset("table", data=np.array([(value, 0.5)], dtype=[("P", "f8"), ("seconds", "f8")]))
+            f.attrs["seconds"] = len(created)
+        write_csv(root / "t.csv", pd.DataFrame({"P": [value], "seconds": [len(name)]}), "demo", record)
+    assert _compare_trees(tmp_path / "a/results", tmp_path / "b/results") == []
+    diffs = _compare_trees(tmp_path / "a/results", tmp_path / "c/results")
+    assert any("s.h5" in d and "table" in d for d in diffs) and any("t.csv" in d for d in diffs)
+    (tmp_path / "c/results/t.csv").unlink()
+    assert "missing on the cluster: t.csv" in _compare_trees(tmp_path / "a/results", tmp_path / "c/results")
+
+
+# --- a real cluster ---------------------------------------------------------------------
+
+def _start_cluster() -> tuple[Path, dict]:
+    if os.geteuid() != 0:
+        pytest.skip(f"cluster test: needs root to start munge/slurmctld/slurmd (running as uid {os.geteuid()})")
+    if not shutil.which("slurmctld") and not shutil.which("apt-get"):
+        pytest.skip("cluster test: SLURM is not installed and there is no apt-get to install it")
+    state = Path(tempfile.mkdtemp(prefix="jamming-slurm.", dir="/tmp"))
+    deadline = time.monotonic() + 300
+    while True:
+        start = _run(["bash", str(SCRIPTS / "start_slurm.sh"), str(state)], cwd=REPO, timeout=600)
+        if start.returncode != 75 or time.monotonic() > deadline:
+            break
+        time.sleep(5)  # another test cluster holds /etc/slurm/slurm.conf: wait for it
+    if start.returncode == 77:
+        shutil.rmtree(state, ignore_errors=True)
+        pytest.skip("cluster test: " + start.stderr.strip().splitlines()[-1])
+    if start.returncode != 0:
+        _stop_cluster(state)
+        pytest.fail(f"could not start the test cluster:\n{_tail(start)}")
+    env = {
+        **os.environ,
+        "SLURM_CONF": str(state / "slurm.conf"),
+        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+        "NUMBA_NUM_THREADS": "1",
+    }
+    return state, env
+
+
+def _stop_cluster(state: Path) -> None:
+    stop = _run(["bash", str(SCRIPTS / "stop_slurm.sh"), str(state), "--remove"], cwd=REPO, timeout=120)
+    assert stop.returncode == 0, _tail(stop)
+
+
+def _snakemake(cwd: Path, env: dict, configfile: Path, *args, slurm: bool, timeout: int = RUN_TIMEOUT):
+    cmd = [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--configfile", str(configfile)]
+    if slurm:
+        cmd = ["timeout", "-s", "INT", "-k", "30", str(timeout), *cmd,
+               "--workflow-profile", str(REPO / "profiles/slurm"), "--jobs", "4", *FAST_POLLING]
+    else:
+        cmd += ["--cores", "2"]
+    return _run([*cmd, *args], cwd=cwd, env=env, timeout=timeout + 60)
+
+
+def _slurm_jobs(env: dict) -> list[tuple[str, str, str]]:
+    """(job id, state, comment) of the cluster's jobs; the plugin's comment names the rule."""
+    out = _run(["squeue", "-h", "-t", "all", "-o", "%i|%T|%k"], cwd=REPO, env=env, timeout=30)
+    return [tuple(line.split("|", 2)) for line in out.stdout.splitlines() if line.count("|") == 2]
+
+
+def _checkpoint_steps(folder: Path) -> dict[str, tuple[float, np.ndarray]]:
+    """Ladder checkpoint files (jamming.ladder: one per finished step): seconds, positions."""
+    steps = {}
+    for path in sorted(folder.glob("k*.h5")):
+        with h5py.File(path) as f:
+            steps[path.stem] = (float(f["step"].attrs["seconds"]), f["step/positions"][()])
+    return steps
+
+
+@pytest.mark.cluster
+@pytest.mark.workflow
+@pytest.mark.slow
+def test_ci_scene_on_slurm_and_fault_recovery(tmp_path):
+    state, env = _start_cluster()
+    # One compile cache for every run here, warmed by the local runs (jobs only read it).
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba_cache")
+    try:
+        _check_ci_scene(tmp_path, env)
+        _check_cancel_and_resume(tmp_path, env)
+        assert not [j for j in _slurm_jobs(env) if j[1] in ("PENDING", "RUNNING", "COMPLETING")]
+    finally:
+        _stop_cluster(state)
+    assert not Path("/etc/slurm/slurm.conf").is_symlink() or \
+        not os.readlink("/etc/slurm/slurm.conf").startswith(str(state))
+
+
+def _check_ci_scene(tmp_path: Path, env: dict) -> None:
+    ci = REPO / "configs/ci.yaml"
+    local, remote = tmp_path / "local", tmp_path / "slurm"
+    local.mkdir()
+    remote.mkdir()
+    run = _snakemake(local, env, ci, slurm=False)
+    assert run.returncode == 0, "local run of configs/ci.yaml failed\n" + _tail(run)
+    run = _snakemake(remote, env, ci, slurm=True)
+    assert run.returncode == 0, "configs/ci.yaml on SLURM failed\n" + _tail(run)
+    text = run.stdout + run.stderr
+    submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", text)
+    n_jobs = len(_dry_run_jobs(text)) - 1  # minus `all`, which runs locally
+    assert submitted and len(submitted) == n_jobs, f"{len(submitted)} SLURM jobs for {n_jobs} jobs\n{text[-3000:]}"
+    assert (local / "results").is_dir(), "the ci scene produced nothing"
+    diffs = _compare_trees(local / "results", remote / "results")
+    assert not diffs, "SLURM and local outputs differ:\n" + "\n".join(diffs[:40])
+
+
+def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
+    """scancel a ladder job mid-series, rerun: finished steps are kept, result unchanged."""
+    scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
+    scene = copy.deepcopy(scene)
+    scene["seeds"] = [0]
+    scene["systems"] = [{"d": 2, "N": 32}]
+    # Many small steps, so that the job is still running when a few are checkpointed.
+    scene["packing"]["n_per_decade"] = 200
+    config = tmp_path / "fault.yaml"
+    config.write_text(yaml.safe_dump(scene))
+    target = "results/packings/d2/N32/seed0.h5"
+    reference, remote = tmp_path / "fault_local", tmp_path / "fault_slurm"
+    reference.mkdir()
+    remote.mkdir()
+    run = _snakemake(reference, env, config, target, slurm=False)
+    assert run.returncode == 0, "uninterrupted local ladder failed\n" + _tail(run)
+
+    partial = remote / (target + ".partial")
+    cmd = ["timeout", "-s", "INT", "-k", "30", str(RUN_TIMEOUT), str(SNAKEMAKE), "-s", str(REPO / "Snakefile"),
+           "--configfile", str(config), "--workflow-profile", str(REPO / "profiles/slurm"), "--jobs", "1",
+           "--retries", "0", *FAST_POLLING, target]
+    first = subprocess.Popen(cmd, cwd=remote, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + RUN_TIMEOUT
+        while len(list(partial.glob("k*.h5"))) < 5:
+            assert first.poll() is None, "the ladder job ended before it could be cancelled:\n" + first.stdout.read()
+            assert time.monotonic() < deadline, "no ladder checkpoint appeared"
+            time.sleep(0.1)
+        running = [j for j in _slurm_jobs(env) if "rule_packings" in j[2] and j[1] == "RUNNING"]
+        assert len(running) == 1, running
+        cancel = _run(["scancel", running[0][0]], cwd=remote, env=env, timeout=30)
+        assert cancel.returncode == 0, _tail(cancel)
+        out, _ = first.communicate(timeout=RUN_TIMEOUT)
+    finally:
+        if first.poll() is None:
+            first.send_signal(2)
+            first.wait(timeout=60)
+    assert first.returncode != 0, "snakemake did not notice the cancelled job:\n" + out[-3000:]
+    assert "CANCELLED" in out, out[-3000:]
+    assert not (remote / target).exists()
+    kept = _checkpoint_steps(partial)
+    assert len(kept) >= 5
+
+    run = _snakemake(remote, env, config, target, slurm=True)
+    assert run.returncode == 0, "rerun after scancel failed\n" + _tail(run)
+    log = (remote / "logs/packings/d2/N32/seed0.log").read_text()
+    assert f"resuming from {len(kept)} checkpointed steps" in log, log[:2000]
+    assert not partial.exists(), "the checkpoint should be removed once the series is written"
+    # Kept, not recomputed: a recomputed step would carry its own, new wall time.
+    with h5py.File(remote / target) as f:
+        for name, (seconds, positions) in kept.items():
+            assert f[f"steps/{name}"].attrs["seconds"] == seconds, name
+            np.testing.assert_array_equal(f[f"steps/{name}/positions"][()], positions)
+        n_steps = len(f["steps"])
+    assert n_steps > len(kept)
+    diffs = _file_differences(reference / target, remote / target)
+    assert not diffs, "resumed ladder differs from the uninterrupted one:\n" + "\n".join(diffs[:40])

@@ -1,0 +1,229 @@
+"""Figures: the geometry of Figure 1 against closed forms; every figure drawn from files."""
+
+from __future__ import annotations
+
+import math
+import sys
+import types
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+
+from jamming import io, scaling  # noqa: E402
+from jamming.figures import FIGURES, style  # noqa: E402
+from jamming.figures import delta_z_collapse, entropy_comparison, fig1_method, fig2_force_volume  # noqa: E402
+from jamming.figures import fig3_angoricity, fig4_constants  # noqa: E402
+
+sys.path.insert(0, __file__.rsplit("/", 1)[0])
+from test_scaling import synthetic_system  # noqa: E402
+
+
+# ----------------------------------------------------------------- Figure 1 geometry
+
+
+def rows_at(angles, weights=None):
+    w = np.ones(len(angles)) if weights is None else np.asarray(weights)
+    return np.stack([np.cos(angles), np.sin(angles)], axis=1) * w[:, None]
+
+
+def test_wedge_closed_form():
+    psi = np.array([0.1, 0.5, -0.3, 0.2, 0.45])
+    F = rows_at(psi, [1.0, 0.3, 2.0, 0.7, 1.1])
+    w = fig1_method.allowed_wedge(F)
+    # allowed phi in [max psi - pi/2, min psi + pi/2]: theta = pi - (max - min)
+    assert w.theta == pytest.approx(math.pi - 0.8, abs=1e-12)
+    # each end zeroes the contact that bounds it, and keeps every other force positive
+    for lam, q in ((w.lam_low, w.zero_low), (w.lam_high, w.zero_high)):
+        f = F @ lam
+        assert abs(f[q]) < 1e-12
+        assert np.all(np.delete(f, q) > 0)
+    assert {w.zero_low, w.zero_high} == {1, 2}
+    # rotating the basis by an orthogonal map leaves theta unchanged
+    c, s = math.cos(1.1), math.sin(1.1)
+    assert fig1_method.allowed_wedge(F @ np.array([[c, -s], [s, c]])).theta == pytest.approx(w.theta, abs=1e-12)
+
+
+def test_wedge_matches_grid_count_on_random_sss():
+    rng = np.random.default_rng(3)
+    # a random 2-dim subspace containing a positive vector, orthonormalised
+    pos = rng.uniform(0.5, 1.5, 12)
+    other = rng.standard_normal(12)
+    F, _ = np.linalg.qr(np.stack([pos, other], axis=1))
+    w = fig1_method.allowed_wedge(F)
+    phi = np.linspace(0, 2 * math.pi, 200001)[:-1]
+    frac = np.mean(np.all(F @ np.stack([np.cos(phi), np.sin(phi)]) >= 0, axis=0))
+    assert w.theta == pytest.approx(2 * math.pi * frac, abs=1e-4)
+
+
+def test_wedge_failure_modes():
+    with pytest.raises(ValueError, match="2 columns"):
+        fig1_method.allowed_wedge(np.ones((5, 3)))
+    # rows in every direction: no allowed combination
+    with pytest.raises(ValueError, match="V_f = 0"):
+        fig1_method.allowed_wedge(rows_at(np.linspace(0, 2 * math.pi, 7)[:-1]))
+
+
+def test_pick_step():
+    table = pd.DataFrame({"k": [-2, -1, 0, 1], "P": [1e-4, 1e-3, 1e-2, 1e-1], "delta_z": [0, 1, 1, 3]})
+    assert fig1_method.pick_step(table) == 0
+    with pytest.raises(ValueError, match="no ladder step with Delta Z = 1"):
+        fig1_method.pick_step(table[table.delta_z != 1])
+
+
+def tiny_packing():
+    """A small periodic 2D arrangement with a contact list (geometry only)."""
+    rng = np.random.default_rng(1)
+    L = 4.0
+    x = np.array([[i + 0.5, j + 0.5] for i in range(4) for j in range(4)]) + 0.05 * rng.standard_normal((16, 2))
+    dia = np.where(np.arange(16) % 2 == 0, 1.0, 1.0)
+    pairs = []
+    for i in range(16):
+        for j in range(i + 1, 16):
+            r = x[j] - x[i]
+            r -= L * np.round(r / L)
+            if np.linalg.norm(r) < 1.1:
+                pairs.append((i, j))
+    return x, dia, L, np.array(pairs)
+
+
+def test_plot_method_draws_and_saves(tmp_path):
+    x, dia, L, pairs = tiny_packing()
+    rng = np.random.default_rng(0)
+    F, _ = np.linalg.qr(np.stack([rng.uniform(0.5, 1.5, len(pairs)), rng.standard_normal(len(pairs))], axis=1))
+    fig, wedge = fig1_method.plot_method(x, dia, L, pairs, F)
+    assert len(fig.axes) == 5
+    # an extremal panel draws one contact as zero (dashed collection)
+    extremal = fig.axes[3]
+    assert len(extremal.collections) == 2
+    paths = style.save(fig, tmp_path / "fig1", ["pdf", "png"])
+    assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_fig1_make_needs_delta_z_one(tmp_path, monkeypatch):
+    table = pd.DataFrame({"k": [0, 1], "P": [1e-2, 1e-1], "delta_z": [2, 3]})
+    fake = types.ModuleType("jamming.ladder")
+    fake.load_series = lambda path: types.SimpleNamespace(table=table, attrs={"d": 2}, packing=None)
+    monkeypatch.setitem(sys.modules, "jamming.ladder", fake)
+    with pytest.raises(ValueError, match="Delta Z = 1"):
+        fig1_method.make(tmp_path / "x.h5", tmp_path / "fig1")
+
+
+# ----------------------------------------------------------------- style
+
+
+def test_style_paper_conventions():
+    assert style.color(2) == "#d62728" and style.color(5) == "#2ca02c"
+    assert [style.marker(n) for n in (256, 1024, 4096)] == ["o", "s", "^"]
+    assert len({style.marker(n) for n in (32, 64, 128, 256, 512, 1024, 2048, 4096)}) == 8
+    with pytest.raises(ValueError, match="format"):
+        style.save(style.figure(), "/tmp/x", ["svg"])
+
+
+# ----------------------------------------------------------------- figures from files
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """A results tree in the contract layouts for two systems, and the scaling outputs."""
+    root = tmp_path_factory.mktemp("results")
+    rng = np.random.default_rng(5)
+    systems = [synthetic_system(d=d, N=n, n_series=3, noise_lv=0.4, noise_dz=1.0, integer_dz=True, rng=rng)
+               for d, n in ((2, 64), (2, 128), (3, 128))]
+    fv_paths, rig_paths, curve_paths, ladders = [], [], [], {}
+    for sd in systems:
+        for s in sd.series:
+            fv = sd.forcevolume[sd.forcevolume.series == s]
+            out = fv.drop(columns="series").assign(V_f=np.exp(fv.log_V_f), stderr=0.0, log_stderr=0.0,
+                                                   method="exact", seconds=0.0, converged=True)
+            p = root / f"forcevolume/d{sd.d}/N{sd.N}/seed{s}.csv"
+            io.write_csv(p, out, "forcevolume_series", io.provenance(None, s))
+            fv_paths.append(p)
+            rp = root / f"rigidity/d{sd.d}/N{sd.N}/seed{s}.h5"
+            rig_paths.append(rp)
+            ladders[str(rp)] = sd.ladder[sd.ladder.series == s].drop(columns="series").assign(flag="")
+        cp = root / f"angoricity/d{sd.d}/N{sd.N}.csv"
+        io.write_csv(cp, sd.curve.assign(estimator="logistic", n_series=3), "angoricity_curve", io.provenance(None))
+        fit = dict(sd.angoricity_fit, fit_P_min=None, fit_P_max=1e-2)
+        io.write_json(scaling.fit_path_for(cp), {"logistic": fit}, "angoricity_fit", io.provenance(None))
+        curve_paths.append(cp)
+    table, record, curves = scaling.summarize(systems, scaling.FitOptions(n_bootstrap=10))
+    tables = root / "tables"
+    scaling.write_summary(table, record, curves, tables / "summary.csv", tables / "summary_fits.json",
+                          tables / "entropy_comparison.csv", io.provenance(None))
+    return types.SimpleNamespace(root=root, fv=fv_paths, rig=rig_paths, curves=curve_paths, ladders=ladders,
+                                 summary=tables / "summary.csv", fits=tables / "summary_fits.json",
+                                 entropy=tables / "entropy_comparison.csv", systems=systems)
+
+
+def _check(paths):
+    assert sorted(p.suffix for p in paths) == [".pdf", ".png"]
+    for p in paths:
+        assert p.stat().st_size > 2000
+
+
+def test_fig2_from_files(results, tmp_path):
+    _check(fig2_force_volume.make(results.fv, results.summary, 3, 128, tmp_path / "fig2"))
+    summary = scaling.load_summary(results.summary)
+    fig = fig2_force_volume.plot_force_volume(results.systems[2].forcevolume, 3, 128, summary)
+    # the fit line is log10(C gamma^dz) of the summary row
+    line = [ln for ln in fig.axes[0].lines if "gamma" in str(ln.get_label())][0]
+    x, y = line.get_data()
+    row = summary[(summary.d == 3) & (summary.N == 128)].iloc[0]
+    np.testing.assert_allclose(y, np.log10(row.C) + x * np.log10(row.gamma), rtol=1e-12)
+    with pytest.raises(ValueError, match="main system d=5"):
+        fig2_force_volume.make(results.fv, results.summary, 5, 128, tmp_path / "x")
+
+
+def test_fig3_collapses_model_data(results, tmp_path):
+    _check(fig3_angoricity.make(results.curves, results.summary, "logistic", tmp_path / "fig3"))
+    sd = results.systems[0]
+    s = fig3_angoricity.scaled(sd.curve, sd.angoricity_fit)
+    np.testing.assert_allclose(s.y, 1 / s.x + 1 / np.sqrt(s.x), rtol=1e-10)
+
+
+def test_fig4_from_files(results, tmp_path):
+    _check(fig4_constants.make(results.summary, tmp_path / "fig4"))
+
+
+def test_entropy_comparison_from_files(results, tmp_path):
+    _check(entropy_comparison.make(results.entropy, results.summary, tmp_path / "ent"))
+    with pytest.raises(ValueError, match="no entropy curves"):
+        entropy_comparison.plot_entropy(scaling.load_entropy_curves(results.entropy).iloc[:0],
+                                        scaling.load_summary(results.summary))
+
+
+def test_delta_z_collapse_from_files(results, tmp_path, monkeypatch):
+    fake = types.ModuleType("jamming.rigidity")
+    fake.load_rigidity = lambda path: types.SimpleNamespace(table=results.ladders[str(path)])
+    monkeypatch.setitem(sys.modules, "jamming.rigidity", fake)
+    _check(delta_z_collapse.make(results.rig, results.summary, results.fits, tmp_path / "dz"))
+
+
+def test_cli_figure_and_scaling(results, tmp_path, monkeypatch):
+    from jamming.cli import main
+
+    assert main(["figure", "fig4", "--summary", str(results.summary), "--out", str(tmp_path / "f4"),
+                 "--formats", "png"]) == 0
+    assert (tmp_path / "f4.png").exists() and not (tmp_path / "f4.pdf").exists()
+    fake = types.ModuleType("jamming.rigidity")
+    fake.load_rigidity = lambda path: types.SimpleNamespace(table=results.ladders[str(path)])
+    monkeypatch.setitem(sys.modules, "jamming.rigidity", fake)
+    out = tmp_path / "s.csv"
+    rc = main(["scaling", "--rigidity", *map(str, results.rig), "--forcevolume", *map(str, results.fv),
+               "--angoricity", *map(str, results.curves), "--n-bootstrap", "5", "--out", str(out),
+               "--fits-out", str(tmp_path / "s.json"), "--entropy-out", str(tmp_path / "e.csv")])
+    assert rc == 0
+    assert len(scaling.load_summary(out)) == 2
+    assert main(["scaling", "--rigidity", "x", "--forcevolume", "y", "--n-bootstrap", "-1", "--out", "a",
+                 "--fits-out", "b", "--entropy-out", "c"]) == 2
+
+
+def test_every_figure_has_a_cli_name():
+    import importlib
+
+    for name, module in FIGURES.items():
+        assert hasattr(importlib.import_module(f"jamming.figures.{module}"), "make"), name

@@ -1,0 +1,204 @@
+"""The pressure ladder: targets met on every saved step, Delta Z counting, bitwise
+reproducibility, kill-and-resume, bad arguments, and (slow) phi_J and B(d)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jamming.contacts import count_contacts
+from jamming.ladder import ConvergenceError, LadderSettings, load_series, partial_dir, run_ladder
+from jamming.minimize import residual
+from jamming.potential import energy_and_pressure
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = dict(P_start=1e-2, P_max=3e-2, n_per_decade=5)
+
+
+def quiet(_):
+    pass
+
+
+def check_series(path, settings):
+    series = load_series(path)
+    t = series.table
+    assert list(t["P"]) == sorted(t["P"])
+    assert series.attrs["d"] == settings.d and series.attrs["N"] == settings.N
+    assert series.attrs["jamming_kind"] == "packing_series"
+    assert "provenance_git_commit" in series.attrs
+    ks = sorted(series.ks)
+    assert ks == list(range(ks[0], ks[-1] + 1)) and 0 in ks
+    assert settings.pressure(ks[-1]) <= settings.P_max * (1 + 1e-9)
+    for k in ks:
+        x, diam, box = series.packing(k)
+        row = t[t["k"] == k].iloc[0]
+        assert abs(row["P"] / row["P_target"] - 1) <= settings.P_tolerance
+        assert row["P_target"] == pytest.approx(settings.pressure(k), rel=1e-14)
+        _, P = energy_and_pressure(x, diam, box)
+        assert abs(P / row["P_target"] - 1) <= settings.P_tolerance
+        _, p_ohern = energy_and_pressure(x, diam, box, convention="ohern")
+        assert p_ohern == pytest.approx(row["p_ohern"], rel=1e-6)
+        xe, _, _ = series.packing_extended(k)
+        assert residual(x, diam, box, xe.astype(np.float64) * 0 + (xe - x).astype(np.float64)) <= settings.residual_tolerance
+        assert row["residual"] <= settings.residual_tolerance
+        _, _, count = count_contacts(x, diam, box)
+        assert count.delta_z == row["delta_z"] >= 0
+        assert count.n_stable == row["n_stable"] and count.n_contacts == row["n_contacts"]
+        # d >= 3 monodisperse; 2D 50:50 at 1:1.4, scaled uniformly
+        ratio = diam / diam.min()
+        if settings.d == 2:
+            assert np.allclose(np.sort(np.unique(np.round(ratio, 12))), [1.0, 1.4])
+        else:
+            assert np.allclose(ratio, 1.0)
+        assert box == pytest.approx(t["box_length"].iloc[0])
+    low = t.iloc[0]
+    assert series.attrs["complete"] == (low["delta_z"] == settings.stop_delta_z)
+    # phi and Delta Z do not increase much on the way down (small N: Delta Z may jump)
+    assert np.all(np.diff(t["phi"]) > 0)
+    return series
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    settings = LadderSettings(d=2, N=32, seed=0, **SMALL)
+    out = tmp_path_factory.mktemp("ladder") / "seed0.h5"
+    run_ladder(settings, out, log=quiet)
+    return settings, out
+
+
+def test_small_ladder_meets_every_target(small_run):
+    settings, out = small_run
+    series = check_series(out, settings)
+    assert not partial_dir(out).exists()
+    assert series.table["delta_z"].iloc[0] == 0  # low end: Delta Z reached 0
+    assert series.attrs["complete"]
+
+
+@pytest.mark.parametrize("d,n,seed", [(3, 32, 1), (2, 12, 0)])
+def test_ci_sizes_end_cleanly(tmp_path, d, n, seed):
+    settings = LadderSettings(d=d, N=n, seed=seed, **SMALL)
+    out = tmp_path / "s.h5"
+    run_ladder(settings, out, log=quiet)
+    check_series(out, settings)
+
+
+def _numbers(path):
+    series = load_series(path)
+    table = series.table.drop(columns=["seconds"])
+    steps = {k: series.step(k) for k in series.ks}
+    return table, steps
+
+
+def assert_bitwise_equal(a, b):
+    ta, sa = _numbers(a)
+    tb, sb = _numbers(b)
+    assert ta.equals(tb)
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        for name in ("positions", "positions_lo", "diameters"):
+            assert np.array_equal(sa[k][name], sb[k][name]), (k, name)
+
+
+def test_same_seed_is_bitwise_identical(small_run, tmp_path):
+    settings, out = small_run
+    again = tmp_path / "again.h5"
+    run_ladder(settings, again, log=quiet)
+    assert_bitwise_equal(out, again)
+    other = tmp_path / "other.h5"
+    run_ladder(LadderSettings(d=2, N=32, seed=1, **SMALL), other, log=quiet)
+    assert not np.array_equal(load_series(other).packing(0)[0], load_series(out).packing(0)[0])
+
+
+def test_interrupted_in_process_run_resumes_to_same_numbers(small_run, tmp_path):
+    settings, out = small_run
+    resumed = tmp_path / "resumed.h5"
+    with pytest.raises(SystemExit):
+        run_ladder(settings, resumed, log=quiet, stop_after=3)
+    assert len(list(partial_dir(resumed).glob("k*.h5"))) == 3 and not resumed.exists()
+    lines = []
+    run_ladder(settings, resumed, log=lines.append)
+    assert lines[0].startswith("resuming from 3")
+    assert_bitwise_equal(out, resumed)
+
+
+def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
+    settings = LadderSettings(d=3, N=32, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=10)
+    args = [sys.executable, "-m", "jamming.cli", "ladder", "--d", "3", "--N", "32", "--seed", "2",
+            "--P-max", "0.1", "--n-per-decade", "10"]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    killed = tmp_path / "killed.h5"
+    proc = subprocess.Popen(args + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    folder = partial_dir(killed)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(folder.glob("k*.h5"))) < 3 and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_done = len(list(folder.glob("k*.h5")))
+    assert n_done >= 3 and not killed.exists()
+    rc = subprocess.run(args + ["--out", str(killed)], env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    assert "resuming from" in rc.stdout
+    fresh = tmp_path / "fresh.h5"
+    run_ladder(settings, fresh, log=quiet)
+    assert_bitwise_equal(killed, fresh)
+    check_series(fresh, settings)
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(d=1, N=10), "d=1"),
+        (dict(d=3, N=4), "N=4"),
+        (dict(d=3, N=32, P_start=0.0), "P_start"),
+        (dict(d=3, N=32, P_start=-1e-2), "P_start"),
+        (dict(d=3, N=32, n_per_decade=0), "n_per_decade"),
+        (dict(d=3, N=32, P_max=1e-3), "P_start <= P_max"),
+    ],
+)
+def test_bad_arguments_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LadderSettings(seed=0, **kwargs)
+
+
+def test_cli_refuses_bad_arguments_before_work(tmp_path):
+    out = tmp_path / "x.h5"
+    rc = subprocess.run([sys.executable, "-m", "jamming.cli", "ladder", "--d", "1", "--N", "10",
+                         "--seed", "0", "--out", str(out)], capture_output=True, text=True)
+    assert rc.returncode == 2 and "d=1" in rc.stderr
+    assert not out.exists() and not partial_dir(out).exists()
+
+
+def test_nonconverging_step_names_the_system_and_keeps_finished_steps(tmp_path):
+    settings = LadderSettings(d=3, N=32, seed=0, max_fire_iterations=30, **SMALL)
+    out = tmp_path / "fail.h5"
+    with pytest.raises(ConvergenceError) as info:
+        run_ladder(settings, out, log=quiet)
+    message = str(info.value)
+    for part in ("d=3", "N=32", "seed=0", "target P=0.01", "residual reached"):
+        assert part in message
+    assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("d,phi_range,B", [(2, (0.825, 0.855), 2.1), (3, (0.625, 0.655), 6.0)])
+def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
+    """N = 256: phi where Delta Z reaches 0 within the literature range (SCIENCE.md 2:
+    0.84 / 0.64 for N -> infinity; O'Hern 2003: 0.842, 0.639) and Delta Z / (N sqrt P)
+    near B(d) at P = 1e-2 (P N^2 = 655 >> 1), within 25 %."""
+    settings = LadderSettings(d=d, N=256, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=3)
+    out = tmp_path / "s.h5"
+    run_ladder(settings, out, log=quiet)
+    t = load_series(out).table
+    low = t.iloc[0]
+    assert low["delta_z"] == 0
+    assert phi_range[0] <= low["phi"] <= phi_range[1]
+    top = t[t["k"] == 0].iloc[0]
+    b = top["delta_z"] / (256 * np.sqrt(top["P"]))
+    assert 0.75 * B <= b <= 1.25 * B

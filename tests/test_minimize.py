@@ -1,0 +1,77 @@
+"""FIRE 2.0 + Newton polish: residual target reached in extended precision, unjammed
+states recognised, budgets enforced with a clear error."""
+
+import numpy as np
+import pytest
+
+from jamming.contacts import count_contacts
+from jamming.minimize import MinimizationError, MinimizeOptions, fire, minimize, residual
+from jamming.potential import energy_and_forces, energy_and_pressure, hessian, mean_particle_volume
+
+
+def random_start(d, n, phi, seed=0):
+    rng = np.random.default_rng(seed)
+    diam = np.where(np.arange(n) < n // 2, 1.0, 1.4) if d == 2 else np.ones(n)
+    box = (n * mean_particle_volume(diam, d) / phi) ** (1 / d)
+    return rng.uniform(0, box, (n, d)), diam, box
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 64, 0.88), (3, 64, 0.68), (4, 128, 0.5), (5, 128, 0.34)])
+def test_fire_plus_newton_reaches_residual(d, n, phi):
+    x, diam, box = random_start(d, n, phi)
+    result = minimize(x, diam, box, MinimizeOptions(tolerance=1e-10))
+    assert result.jammed
+    assert result.residual <= 1e-10
+    assert result.newton_iterations >= 1
+    # independent re-evaluation of the residual from the returned packing
+    assert residual(result.positions, diam, box, result.positions_lo) <= 1e-10
+    _, stable, count = count_contacts(result.positions, diam, box)
+    assert count.delta_z >= 0 and count.n_stable == result.n_stable
+    # at a minimum the Hessian of the stable network (one particle pinned) is positive
+    H = hessian(result.positions, diam, box).toarray()
+    idx = np.flatnonzero(stable)[1:]
+    dofs = (idx[:, None] * d + np.arange(d)).ravel()
+    assert np.linalg.eigvalsh(H[np.ix_(dofs, dofs)])[0] > 0
+    energy, P = energy_and_pressure(result.positions, diam, box)
+    assert energy == pytest.approx(result.energy, rel=1e-8)
+    assert P > 0
+
+
+def test_positions_are_in_box_and_lo_is_small():
+    x, diam, box = random_start(3, 64, 0.68, seed=1)
+    result = minimize(x, diam, box)
+    assert np.all((result.positions >= 0) & (result.positions < box))
+    assert np.abs(result.positions_lo).max() <= 1e-15 * box
+
+
+def test_newton_beats_fire_alone_and_fire_still_converges():
+    x, diam, box = random_start(3, 64, 0.68, seed=2)
+    x_fire, its, status, res, _ = fire(x, diam, box, tolerance=1e-8, max_iterations=500_000)
+    assert status == 0 and res <= 1e-8
+    _, forces = energy_and_forces(x_fire, diam, box)
+    assert np.abs(forces).max() > 0
+    polished = minimize(x_fire, diam, box)
+    assert polished.residual <= 1e-10 and polished.fire_iterations == 0
+
+
+def test_unjammed_state_is_recognised():
+    x, diam, box = random_start(3, 64, 0.35, seed=3)
+    result = minimize(x, diam, box)
+    assert not result.jammed
+    assert result.energy == 0.0
+    assert energy_and_pressure(result.positions, diam, box)[0] < 1e-25
+
+
+def test_budget_exceeded_raises_with_residual():
+    x, diam, box = random_start(3, 64, 0.68, seed=4)
+    with pytest.raises(MinimizationError, match="residual reached") as info:
+        minimize(x, diam, box, MinimizeOptions(max_fire_iterations=50))
+    assert info.value.residual > 1e-10
+    assert info.value.fire_iterations <= 50
+
+
+def test_same_input_gives_bitwise_same_output():
+    x, diam, box = random_start(2, 64, 0.88, seed=5)
+    a = minimize(x, diam, box)
+    b = minimize(x.copy(), diam.copy(), box)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.positions_lo, b.positions_lo)

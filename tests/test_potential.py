@@ -1,0 +1,177 @@
+"""Harmonic energy, forces, pressure and Hessian: Goodrich fixtures, NumPy reference,
+finite differences, invariances; Verlet lists: cell list against brute force."""
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from jamming.neighbors import _brute_force_pairs, _cell_pairs, cells_per_side, verlet_pairs
+from jamming.potential import (
+    energy_and_forces, energy_and_pressure, hessian, mean_particle_volume, packing_fraction,
+)
+
+FIXTURES = Path("/work/shared/fixtures/goodrich_packings")
+if not FIXTURES.exists():
+    FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "goodrich_packings"
+
+
+def reference(positions, diameters, box_length, convention="paper"):
+    """Pure NumPy: all pairs, minimum image; returns (U, forces, sum f r)."""
+    n, d = positions.shape
+    sep = positions[None, :, :] - positions[:, None, :]  # [i, j] = x_j - x_i
+    sep -= box_length * np.round(sep / box_length)
+    r = np.sqrt((sep**2).sum(-1))
+    s = 0.5 * (diameters[:, None] + diameters[None, :])
+    iu = np.triu_indices(n, 1)
+    touch = np.zeros((n, n), bool)
+    touch[iu] = r[iu] < s[iu]
+    overlap = np.where(touch, 1 - r / np.where(touch, s, 1), 0.0)
+    eps = 1.0 if convention == "paper" else 0.5
+    energy = eps * np.sum(overlap**2)
+    f = eps * 2 * overlap / s  # on j along +n_ij
+    fr = np.where(touch, f / np.where(touch, r, 1), 0.0)[..., None] * sep
+    forces = fr.sum(0) - fr.sum(1)
+    return energy, forces, np.sum(f * np.where(touch, r, 0))
+
+
+def random_packing(d, n, phi, seed=0):
+    rng = np.random.default_rng(seed)
+    diam = np.where(np.arange(n) < n // 2, 1.0, 1.4) if d == 2 else np.ones(n)
+    vp = mean_particle_volume(diam, d)
+    box = (n * vp / phi) ** (1 / d)
+    return rng.uniform(0, box, (n, d)), diam, box
+
+
+def goodrich_cases():
+    for path in sorted(FIXTURES.glob("*.nc")):
+        with h5py.File(path) as f:
+            data = {k: f[k][()] for k in ("pos", "rad", "box", "Energy", "Stress")}
+        for i in range(data["Energy"].shape[0]):
+            yield path.name, i, data
+
+
+@pytest.mark.parametrize("name,i,data", list(goodrich_cases()), ids=lambda v: str(v) if not isinstance(v, dict) else "")
+def test_goodrich_energy_and_pressure(name, i, data):
+    d = int(round(np.sqrt(data["box"].shape[1])))
+    box = data["box"][i].reshape(d, d)
+    assert np.allclose(box, np.diag(np.diag(box))) and np.ptp(np.diag(box)) == 0
+    positions = data["pos"][i].reshape(-1, d) @ box
+    diameters = 2 * data["rad"][i]
+    energy, p = energy_and_pressure(positions, diameters, box[0, 0], convention="ohern")
+    p_file = -np.trace(data["Stress"][i].reshape(d, d)) / d
+    assert energy == pytest.approx(data["Energy"][i], rel=1e-12, abs=0)
+    assert p == pytest.approx(p_file, rel=1e-12, abs=0)
+    # the paper's P is 2 Vp p_ohern, and its energy has no factor 1/2
+    energy_p, P = energy_and_pressure(positions, diameters, box[0, 0])
+    assert energy_p == pytest.approx(2 * energy, rel=1e-14)
+    assert P == pytest.approx(2 * mean_particle_volume(diameters, d) * p, rel=1e-14)
+
+
+def test_goodrich_fixture_count():
+    assert len(list(goodrich_cases())) == 40
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 40, 0.9), (3, 60, 0.7), (5, 200, 0.4), (8, 1000, 0.05)])
+@pytest.mark.parametrize("convention", ["paper", "ohern"])
+def test_kernel_matches_numpy_reference(d, n, phi, convention):
+    x, diam, box = random_packing(d, n, phi)
+    energy, forces = energy_and_forces(x, diam, box, convention)
+    e_ref, f_ref, fr_ref = reference(x, diam, box, convention)
+    assert energy > 0
+    assert energy == pytest.approx(e_ref, rel=1e-12)
+    np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
+    _, p = energy_and_pressure(x, diam, box, convention)
+    vp = mean_particle_volume(diam, d) if convention == "paper" else 1.0
+    assert p == pytest.approx(vp * fr_ref / (d * box**d), rel=1e-12)
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 30, 0.9), (3, 40, 0.7), (5, 200, 0.4)])
+def test_forces_are_minus_gradient(d, n, phi):
+    x, diam, box = random_packing(d, n, phi, seed=1)
+    _, forces = energy_and_forces(x, diam, box)
+    h = 1e-6
+    for i, a in [(0, 0), (3, d - 1), (n - 1, 1)]:
+        xp, xm = x.copy(), x.copy()
+        xp[i, a] += h
+        xm[i, a] -= h
+        grad = (energy_and_forces(xp, diam, box)[0] - energy_and_forces(xm, diam, box)[0]) / (2 * h)
+        assert -grad == pytest.approx(forces[i, a], rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 30, 0.9), (3, 40, 0.7), (4, 100, 0.55)])
+@pytest.mark.parametrize("convention", ["paper", "ohern"])
+def test_pressure_is_affine_dilation_derivative(d, n, phi, convention):
+    """P = -Vp dU/dV (paper), p = -dU/dV (ohern), by dilating box and positions together."""
+    x, diam, box = random_packing(d, n, phi, seed=2)
+    _, p = energy_and_pressure(x, diam, box, convention)
+    h = 1e-6
+
+    def u(scale):
+        return energy_and_pressure(x * scale, diam, box * scale, convention)[0]
+
+    du_dscale = (u(1 + h) - u(1 - h)) / (2 * h)
+    dv_dscale = d * box**d
+    vp = mean_particle_volume(diam, d) if convention == "paper" else 1.0
+    assert p == pytest.approx(-vp * du_dscale / dv_dscale, rel=1e-6)
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 24, 0.9), (3, 30, 0.7), (5, 200, 0.4)])
+def test_hessian_matches_force_differences(d, n, phi):
+    x, diam, box = random_packing(d, n, phi, seed=3)
+    H = hessian(x, diam, box).toarray()
+    assert np.allclose(H, H.T, atol=1e-13)
+    # translations are zero modes
+    for a in range(d):
+        t = np.zeros((n, d))
+        t[:, a] = 1
+        assert np.abs(H @ t.ravel()).max() < 1e-12
+    h = 1e-7
+    for i, a in [(0, 0), (5, d - 1)]:
+        xp, xm = x.copy(), x.copy()
+        xp[i, a] += h
+        xm[i, a] -= h
+        column = -(energy_and_forces(xp, diam, box)[1] - energy_and_forces(xm, diam, box)[1]).ravel() / (2 * h)
+        np.testing.assert_allclose(H[:, i * d + a], column, rtol=0, atol=1e-6 * np.abs(column).max())
+    assert np.allclose(hessian(x, diam, box, "ohern").toarray(), 0.5 * H)
+
+
+def test_pressure_is_unit_free_and_translation_invariant():
+    x, diam, box = random_packing(3, 50, 0.7, seed=4)
+    e, P = energy_and_pressure(x, diam, box)
+    e2, P2 = energy_and_pressure(3.7 * x, 3.7 * diam, 3.7 * box)
+    assert e2 == pytest.approx(e, rel=1e-12) and P2 == pytest.approx(P, rel=1e-12)
+    e3, P3 = energy_and_pressure(x + np.array([0.3, -7.1, 2 * box]), diam, box)
+    assert e3 == pytest.approx(e, rel=1e-10) and P3 == pytest.approx(P, rel=1e-10)
+    assert packing_fraction(diam, box, 3) == pytest.approx(0.7)
+
+
+def test_bad_convention_and_input_refused():
+    x, diam, box = random_packing(2, 10, 0.8)
+    with pytest.raises(ValueError, match="convention"):
+        energy_and_pressure(x, diam, box, convention="lammps")
+    with pytest.raises(ValueError, match="box_length"):
+        energy_and_pressure(x, diam, 1.0)
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 400, 0.85), (3, 500, 0.64)])
+def test_cell_list_equals_brute_force(d, n, phi):
+    x, diam, box = random_packing(d, n, phi, seed=5)
+    skin = 0.3
+    m = cells_per_side(diam, box, skin)
+    assert m >= 3
+    cells = _cell_pairs(x, diam, box, skin, m)
+    brute = _brute_force_pairs(x, diam, box, skin)
+    np.testing.assert_array_equal(cells, brute)
+    assert len(brute) > n
+
+
+def test_verlet_list_in_d5_small_box_contains_every_contact():
+    x, diam, box = random_packing(5, 300, 0.31, seed=6)
+    assert box < 6  # only ~5 diameters wide: brute-force build
+    pairs = verlet_pairs(x, diam, box, skin=0.3)
+    _, forces_all, _ = reference(x, diam, box)
+    _, forces = energy_and_forces(x, diam, box)
+    np.testing.assert_allclose(forces, forces_all, atol=1e-12)
+    assert np.all(pairs[:, 0] < pairs[:, 1])

@@ -1,0 +1,45 @@
+# Angoricity stage: alpha(P) of one (d, N) from the local pressures of all its series
+# (neighbouring ladder steps, samples pooled over series), error bars from a bootstrap
+# over whole series, and the fit alpha = A (1/P + 1/sqrt(P_c P)) + offset over
+# [fit_P_min, fit_P_max] (SCIENCE.md section 5). Science in jamming.angoricity.
+
+
+rule angoricity:
+    input:
+        lambda wildcards: [
+            f"results/localpressure/d{wildcards.d}/N{wildcards.N}/seed{seed}.h5"
+            for seed in SEEDS
+        ],
+    output:
+        curve="results/angoricity/d{d}/N{N}.csv",
+        fit="results/angoricity/d{d}/N{N}_fit.json",
+    log:
+        "logs/angoricity/d{d}/N{N}.log",
+    conda:
+        ENV
+    threads: 1
+    resources:
+        mem_mb=lambda wildcards: 2000
+        + len(SEEDS) * config["localpressure"]["n_clusters"] // 100,
+        runtime=lambda wildcards: 10
+        + len(SEEDS) * config["angoricity"]["n_bootstrap"] // 100,
+    params:
+        estimators=" ".join(config["angoricity"]["estimators"]),
+        main=config["angoricity"]["main_estimator"],
+        bins=config["angoricity"]["histogram_bins"],
+        fit_range=(
+            ""
+            if config["angoricity"]["fit_P_min"] is None
+            else f"--fit-P-min {config['angoricity']['fit_P_min']}"
+        )
+        + f" --fit-P-max {config['angoricity']['fit_P_max']}",
+        n_bootstrap=config["angoricity"]["n_bootstrap"],
+        config_hash=CONFIG_HASH,
+    shell:
+        "jamming angoricity --inputs {input} --curve {output.curve} --fit {output.fit}"
+        " --estimators {params.estimators} --main-estimator {params.main}"
+        " --bins {params.bins} {params.fit_range} --n-bootstrap {params.n_bootstrap}"
+        " --seed 0 --config-hash {params.config_hash} > {log} 2>&1"
+
+
+ALL_TARGETS.extend(system_files("angoricity", "csv"))

@@ -1,0 +1,179 @@
+# Figures stage: the paper's four figures, the Delta Z collapse and the entropy
+# comparison, each as PDF and PNG and in the Snakemake report (captions in
+# workflow/report/). Science in jamming.figures.*; each rule only calls the CLI.
+
+FIG_FORMATS = list(config["figures"]["formats"])
+FIG1 = config["figure1"]
+FIG1_PACKING = f"results/packings/d{FIG1['d']}/N{FIG1['N']}/seed{FIG1['seed']}.h5"
+MAIN = config["figures"]["main_system"]
+
+
+FIGURE_NAMES = [
+    "fig1_method",
+    "fig2_force_volume",
+    "fig3_angoricity",
+    "fig4_constants",
+    "delta_z_collapse",
+    "entropy_comparison",
+]
+# results/figures/<name>.<fmt> per format; the PNG (else the first format) is in the report.
+in_report = report  # a line starting with `report` would be the report: directive
+FIG_SHOWN = "png" if "png" in FIG_FORMATS else FIG_FORMATS[0]
+FIGURE_OUTPUTS = {
+    name: [
+        (
+            in_report(
+                f"results/figures/{name}.{fmt}",
+                caption=f"../report/{name}.rst",
+                category="Figures",
+            )
+            if fmt == FIG_SHOWN
+            else f"results/figures/{name}.{fmt}"
+        )
+        for fmt in FIG_FORMATS
+    ]
+    for name in FIGURE_NAMES
+}
+
+
+rule figure_fig1:
+    input:
+        FIG1_PACKING,
+    output:
+        FIGURE_OUTPUTS["fig1_method"],
+    log:
+        "logs/figures/fig1_method.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+    shell:
+        "jamming figure fig1 --packing {input} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+rule figure_fig2:
+    input:
+        forcevolume=series_files("forcevolume", "csv", [(MAIN["d"], MAIN["N"])]),
+        summary="results/tables/summary.csv",
+    output:
+        FIGURE_OUTPUTS["fig2_force_volume"],
+    log:
+        "logs/figures/fig2_force_volume.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+        d=MAIN["d"],
+        N=MAIN["N"],
+    shell:
+        "jamming figure fig2 --forcevolume {input.forcevolume} --summary {input.summary}"
+        " --d {params.d} --N {params.N} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+rule figure_fig3:
+    input:
+        angoricity=system_files("angoricity", "csv"),
+        angoricity_fit=ANGORICITY_FITS,
+        summary="results/tables/summary.csv",
+    output:
+        FIGURE_OUTPUTS["fig3_angoricity"],
+    log:
+        "logs/figures/fig3_angoricity.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+        estimator=config["angoricity"]["main_estimator"],
+    shell:
+        "jamming figure fig3 --angoricity {input.angoricity} --summary {input.summary}"
+        " --estimator {params.estimator} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+rule figure_fig4:
+    input:
+        summary="results/tables/summary.csv",
+    output:
+        FIGURE_OUTPUTS["fig4_constants"],
+    log:
+        "logs/figures/fig4_constants.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+    shell:
+        "jamming figure fig4 --summary {input.summary} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+rule figure_delta_z_collapse:
+    input:
+        rigidity=series_files("rigidity", "h5"),
+        summary="results/tables/summary.csv",
+        fits="results/tables/summary_fits.json",
+    output:
+        FIGURE_OUTPUTS["delta_z_collapse"],
+    log:
+        "logs/figures/delta_z_collapse.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+    shell:
+        "jamming figure delta_z_collapse --rigidity {input.rigidity}"
+        " --summary {input.summary} --fits {input.fits} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+rule figure_entropy_comparison:
+    input:
+        entropy="results/tables/entropy_comparison.csv",
+        summary="results/tables/summary.csv",
+    output:
+        FIGURE_OUTPUTS["entropy_comparison"],
+    log:
+        "logs/figures/entropy_comparison.log",
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda w, output: os.path.splitext(output[0])[0],
+        formats=" ".join(FIG_FORMATS),
+    shell:
+        "jamming figure entropy_comparison --entropy {input.entropy}"
+        " --summary {input.summary} --out {params.stem}"
+        " --formats {params.formats} > {log} 2>&1"
+
+
+if SCALING_READY:
+    ALL_TARGETS.extend(
+        f"results/figures/{name}.{fmt}"
+        for name in FIGURE_NAMES[1:]
+        for fmt in FIG_FORMATS
+    )
+if any(r.is_producer(FIG1_PACKING) for r in workflow.rules):
+    ALL_TARGETS.extend(f"results/figures/fig1_method.{fmt}" for fmt in FIG_FORMATS)

@@ -1,0 +1,35 @@
+# Rigidity stage: per ladder step, contacts among stable particles, the rigidity matrix,
+# the Delta Z counting check and the SSS basis where Delta Z <= rigidity.sss_max_delta_z
+# (SCIENCE.md section 3). Science in jamming.rigidity; this rule only calls the CLI.
+
+
+rule rigidity:
+    input:
+        "results/packings/d{d}/N{N}/seed{seed}.h5",
+    output:
+        "results/rigidity/d{d}/N{N}/seed{seed}.h5",
+    log:
+        "logs/rigidity/d{d}/N{N}/seed{seed}.log",
+    conda:
+        ENV
+    threads: 1
+    resources:
+        mem_mb=lambda wildcards: 1000 + int(wildcards.N) * int(wildcards.d) // 8,
+        runtime=lambda wildcards: 10 + int(wildcards.N) * int(wildcards.d) // 100,
+    params:
+        sss_max_delta_z=config["rigidity"]["sss_max_delta_z"],
+        config_hash=CONFIG_HASH,
+    shell:
+        "jamming rigidity {input} {output}"
+        " --sss-max-delta-z {params.sss_max_delta_z}"
+        " --config-hash {params.config_hash} --seed {wildcards.seed}"
+        " > {log} 2>&1"
+
+
+# Until the packings stage's rule is included (before this file), its outputs cannot be
+# made and a dry run of `all` would fail; the lead removes this guard when both are in.
+try:
+    rules.packings
+    ALL_TARGETS.extend(series_files("rigidity", "h5"))
+except WorkflowError:
+    pass
