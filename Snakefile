@@ -17,6 +17,7 @@ if not workflow.overwrite_configfiles:
 include: "workflow/rules/common.smk"
 include: "workflow/rules/packings.smk"
 include: "workflow/rules/rigidity.smk"
+include: "workflow/rules/forcevolume.smk"
 include: "workflow/rules/localpressure.smk"
 include: "workflow/rules/angoricity.smk"
 include: "workflow/rules/scaling.smk"

@@ -19,6 +19,8 @@ forcevolume:
   n_particles: 200
 angoricity:
   n_bootstrap: 20
+  # 5 steps per decade is too coarse for N = 32 clusters to overlap at high P.
+  bridge_gaps: true
 scaling:
   B_min_PN2: 3
   n_bootstrap: 20

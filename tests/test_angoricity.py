@@ -407,17 +407,25 @@ def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
     # One series misses its lowest step: pairs use only the series having both steps.
     series[0] = FakeSeries(P[1:], series[0]._s and [series[0]._s[k] for k in range(1, 21)],
                            ks=np.arange(1, 21))
+    # And one more reaches a step no other series reached: left out (no bootstrap spread).
+    extra = gamma_ladder(rng, np.array([P[0] / 1.26]), 400)[0]
+    series[1] = FakeSeries(np.concatenate([[P[0] / 1.26], P]),
+                           [extra] + [series[1]._s[k] for k in range(21)], ks=np.arange(-1, 21))
     frame, doc = analyze(series, n_bootstrap=40, seed=1)
     assert set(frame["estimator"]) == set(METHODS)
     main = frame[frame.estimator == "logistic"]
-    assert list(main["k"]) == list(range(21)) and main["alpha"].iloc[0] == 0.0
+    assert list(main["k"]) == list(range(21)) and doc["steps_dropped"] == 1
+    assert "single series" in doc["note"]
+    # Reference: the lowest step every series reached (k = 1), where alpha = 0 exactly.
+    assert doc["reference_k"] == 1 and main["alpha"].iloc[1] == 0.0 and main["alpha"].iloc[0] > 0
     assert main["step_n_series"].iloc[1] == 5 and main["step_n_series"].iloc[2] == 6
-    assert np.all(main["alpha_err"].iloc[1:] > 0)
+    err = main["alpha_err"].to_numpy()
+    assert err[1] == 0 and np.all(err[[0] + list(range(2, 21))] > 0)
     # Independent samples here, so the iid step errors are right and the bootstrap spread
     # of alpha sits a little below their random-walk sum (chained errors partly
     # telescope: measured 0.76 of it on gamma ladders).
-    walk = np.sqrt(np.cumsum(main["step_stderr_iid"].iloc[1:] ** 2))
-    ratio = main["alpha_err"].iloc[1:] / walk
+    walk = np.sqrt(np.cumsum(main["step_stderr_iid"].iloc[2:] ** 2))
+    ratio = main["alpha_err"].iloc[2:] / walk
     assert 0.5 < ratio.median() < 1.1
     assert doc["main_estimator"] == "logistic" and doc["A"] == doc["estimators"]["logistic"]["A"]
     assert doc["A"] == pytest.approx(A_TRUE, rel=0.05)
@@ -481,3 +489,28 @@ def test_cli_angoricity_end_to_end(tmp_path):
     # Bad input: main estimator not computed.
     assert main(["angoricity", "--inputs", *paths, "--curve", str(curve), "--fit", str(fit),
                  "--estimators", "variance", "--main-estimator", "logistic"]) == 2
+
+
+def test_gap_in_the_ladder_raises_unless_bridged_and_then_says_so():
+    rng = np.random.default_rng(26)
+    P = np.array([1e-3, 1.02e-3, 1.04e-3, 3e-3, 3.06e-3, 3.12e-3])  # a jump of 3x
+    series = [FakeSeries(P, gamma_ladder(rng, P, 500)) for _ in range(3)]
+    with pytest.raises(OverlapError, match=r"P=0\.00104.*P=0\.003.*bridge_gaps"):
+        analyze(series, ["logistic"], n_bootstrap=10)
+    frame, doc = analyze(series, ["logistic", "variance"], n_bootstrap=30, bridge_gaps=True)
+    main = frame[frame.estimator == "logistic"]
+    assert list(main["step_method"]) == ["", "logistic", "logistic", "variance", "logistic", "logistic"]
+    assert doc["n_bridged"] == 1 and "bridged by the variance estimator" in doc["note"]
+    truth = alpha_model(P[3]) - alpha_model(P[2])
+    assert main["step_value"].iloc[3] == pytest.approx(truth, rel=0.05)
+    # The variance estimator itself goes on over the gap, and says so too.
+    assert doc["estimators"]["variance"]["n_bridged"] == 1
+
+
+def test_too_short_a_fit_range_keeps_the_curve_and_says_why():
+    rng = np.random.default_rng(27)
+    P = np.logspace(-3, -2, 11)
+    frame, doc = analyze([FakeSeries(P, gamma_ladder(rng, P, 500)) for _ in range(2)],
+                         ["logistic"], n_bootstrap=10, P_min=5e-3, P_max=6e-3)
+    assert doc["A"] is None and doc["P_c"] is None and "no fit" in doc["note"]
+    assert len(frame) == 11 and np.isfinite(frame["alpha"]).all()

@@ -217,7 +217,7 @@ def test_cli_figure_and_scaling(results, tmp_path, monkeypatch):
                "--angoricity", *map(str, results.curves), "--n-bootstrap", "5", "--out", str(out),
                "--fits-out", str(tmp_path / "s.json"), "--entropy-out", str(tmp_path / "e.csv")])
     assert rc == 0
-    assert len(scaling.load_summary(out)) == 2
+    assert len(scaling.load_summary(out)) == len(results.systems)
     assert main(["scaling", "--rigidity", "x", "--forcevolume", "y", "--n-bootstrap", "-1", "--out", "a",
                  "--fits-out", "b", "--entropy-out", "c"]) == 2
 
@@ -227,3 +227,25 @@ def test_every_figure_has_a_cli_name():
 
     for name, module in FIGURES.items():
         assert hasattr(importlib.import_module(f"jamming.figures.{module}"), "make"), name
+
+
+def test_wedge_equals_force_volume_stage():
+    forcevolume = pytest.importorskip("jamming.forcevolume")
+    rng = np.random.default_rng(11)
+    F, _ = np.linalg.qr(np.stack([rng.uniform(0.2, 1.0, 20), rng.standard_normal(20)], axis=1))
+    theta = fig1_method.allowed_wedge(F).theta
+    assert forcevolume.force_volume(F, method="exact").value == pytest.approx(theta, rel=1e-10)
+
+
+@pytest.mark.slow
+def test_fig1_on_a_real_tiny_series(tmp_path):
+    """The packing stage's tiny 2D series down to Delta Z = 1, then Figure 1 from it."""
+    pytest.importorskip("jamming.ladder")
+    from jamming.cli import main
+
+    series = tmp_path / "results/packings/d2/N16/seed0.h5"
+    assert main(["ladder", "--d", "2", "--N", "16", "--seed", "0", "--out", str(series), "--P-max", "0.012",
+                 "--n-per-decade", "40", "--stop-delta-z", "1"]) == 0
+    paths, wedge = fig1_method.make(series, tmp_path / "fig1_method")
+    _check(paths)
+    assert 0 < wedge.theta < math.pi

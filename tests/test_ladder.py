@@ -43,8 +43,9 @@ def check_series(path, settings):
         assert abs(P / row["P_target"] - 1) <= settings.P_tolerance
         _, p_ohern = energy_and_pressure(x, diam, box, convention="ohern")
         assert p_ohern == pytest.approx(row["p_ohern"], rel=1e-6)
-        xe, _, _ = series.packing_extended(k)
-        assert residual(x, diam, box, xe.astype(np.float64) * 0 + (xe - x).astype(np.float64)) <= settings.residual_tolerance
+        step = series.step(k)
+        assert residual(x, diam, box, step["positions_lo"]) <= settings.residual_tolerance
+        assert np.abs(step["positions_lo"]).max() <= 1e-15 * box
         assert row["residual"] <= settings.residual_tolerance
         _, _, count = count_contacts(x, diam, box)
         assert count.delta_z == row["delta_z"] >= 0

@@ -273,3 +273,13 @@ def test_parse_system_path():
     assert scaling.parse_system_path("results/angoricity/d4/N1024.csv") == (4, 1024, None)
     with pytest.raises(ValueError, match="d<d>/N<N>"):
         scaling.parse_system_path("results/foo.csv")
+
+
+def test_select_angoricity_fit_layouts():
+    top = {"jamming_kind": "angoricity_fit", "provenance": {}, "main_estimator": "logistic", "A": 70.0,
+           "P_c": 1e-3, "offset": 0.0, "estimators": ["logistic", "histogram"]}
+    assert scaling.select_angoricity_fit(top, "logistic")["A"] == 70.0
+    nested = {"histogram": {"A": 60.0, "P_c": 2e-3, "offset": 1.0}}
+    assert scaling.select_angoricity_fit(nested, "histogram")["P_c"] == 2e-3
+    with pytest.raises(ValueError, match="no fit for estimator 'histogram'.*logistic"):
+        scaling.select_angoricity_fit(top, "histogram")

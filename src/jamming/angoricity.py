@@ -3,7 +3,8 @@
 Model (SCIENCE.md section 5): at ladder step k the local pressures follow
 p_k(Pi) = Omega(Pi) exp(-alpha_k Pi) / Z_k, so ln(p_j / p_i) = -(alpha_j - alpha_i) Pi + c.
 Only differences are identifiable; chaining neighbouring differences gives alpha(P) up to
-an additive constant (referenced here to the lowest pressure of the ladder).
+an additive constant (zero here at the lowest pressure that every series reached, so that
+the error bars of the series bootstrap are defined everywhere).
 
 Estimators of one difference (:func:`pair_difference`), measured in
 ``/work/shared/notes/angoricity-estimators.md`` and ``benchmarks/bench_angoricity.py``:
@@ -318,7 +319,8 @@ def _standardise(xi, wi, xj, wj):
     return (x - mu) / sd, y, w, mu, sd
 
 
-def _logistic_difference(xi, wi, xj, wj, mi, vi, mj, vj, where):
+def _logistic_fit(xi, wi, xj, wj, mi, vi, mj, vj):
+    """Standardised two-state logistic fit: (beta, cov, converged, iterations, mu, sd)."""
     z, y, w, mu, sd = _standardise(xi, wi, xj, wj)
     X = np.column_stack([np.ones_like(z), z])
     # Start from the fluctuation estimate: a few Newton steps from there.
@@ -328,6 +330,11 @@ def _logistic_difference(xi, wi, xj, wj, mi, vi, mj, vj, where):
         beta, cov, converged, its = logistic_newton(X, y, w, beta0)
     except np.linalg.LinAlgError:  # the information matrix collapsed: separation
         beta, cov, converged, its = np.full(2, np.inf), np.full((2, 2), np.inf), False, 0
+    return beta, cov, converged, its, mu, sd
+
+
+def _logistic_difference(xi, wi, xj, wj, mi, vi, mj, vj, where):
+    beta, cov, converged, its, mu, sd = _logistic_fit(xi, wi, xj, wj, mi, vi, mj, vj)
     if not converged or not np.all(np.isfinite(beta)) or abs(beta[1]) > SEPARATION_LIMIT:
         raise OverlapError(
             f"the local-pressure samples {where} separate (almost) perfectly: logistic slope"
@@ -512,30 +519,53 @@ class Ensemble:
     P: np.ndarray  # mean measured P of each step over the series that have it
     samples: list  # [series][step] -> ndarray or None
 
+    dropped: int = 0  # steps left out because too few series reached them
+
     @property
     def n_series(self) -> int:
         return len(self.samples)
 
+    @property
+    def reference(self) -> int:
+        """Index of the reference step: the lowest pressure that every series reached."""
+        full = [a for a in range(self.P.size)
+                if all(series[a] is not None for series in self.samples)]
+        return full[0] if full else 0
+
     @classmethod
-    def from_series(cls, series_list: Sequence) -> "Ensemble":
-        """From LocalPressureSeries-like objects (``.table`` with k, P; ``.samples(k)``)."""
+    def from_series(cls, series_list: Sequence, min_series: int | None = None) -> "Ensemble":
+        """From LocalPressureSeries-like objects (``.table`` with k, P; ``.samples(k)``).
+
+        Steps reached by fewer than ``min_series`` series (default: 2 when there are
+        several) are left out: a bootstrap over one series has no spread.
+        """
         if not series_list:
             raise ValueError("no local-pressure series given")
+        if min_series is None:
+            min_series = min(2, len(series_list))
         P_of: dict[int, list[float]] = {}
         for s in series_list:
             for k, p in zip(s.table["k"], s.table["P"]):
                 P_of.setdefault(int(k), []).append(float(p))
-        ks = np.array(sorted(P_of, key=lambda k: np.mean(P_of[k])), dtype=np.int64)
+        kept = [k for k in P_of if len(P_of[k]) >= min_series]
+        ks = np.array(sorted(kept, key=lambda k: np.mean(P_of[k])), dtype=np.int64)
         P = np.array([np.mean(P_of[int(k)]) for k in ks])
         samples = []
         for s in series_list:
             have = {int(k) for k in s.table["k"]}
             samples.append([s.samples(int(k)) if int(k) in have else None for k in ks])
-        return cls(ks, P, samples)
+        return cls(ks, P, samples, len(P_of) - len(kept))
+
+
+def _compress(samples: np.ndarray):
+    """Distinct values and their counts: clusters drawn with replacement repeat exactly."""
+    values, counts = np.unique(np.asarray(samples, dtype=np.float64), return_counts=True)
+    return values, counts.astype(np.float64)
 
 
 def _pair_arrays(ens: Ensemble, a: int):
-    """Pooled samples of steps a, a+1 over the series having both; series index per sample."""
+    """Pooled samples of steps a, a+1 over the series having both, as (values, counts,
+    series index) per step, and the list of those series."""
     both = [s for s in range(ens.n_series)
             if ens.samples[s][a] is not None and ens.samples[s][a + 1] is not None]
     if not both:
@@ -543,11 +573,126 @@ def _pair_arrays(ens: Ensemble, a: int):
             f"no series holds both ladder steps P={ens.P[a]:.6g} and P={ens.P[a + 1]:.6g}:"
             " the chain of differences is broken there"
         )
-    xi = [np.asarray(ens.samples[s][a]) for s in both]
-    xj = [np.asarray(ens.samples[s][a + 1]) for s in both]
-    si = np.concatenate([np.full(x.size, s) for s, x in zip(both, xi)])
-    sj = np.concatenate([np.full(x.size, s) for s, x in zip(both, xj)])
-    return np.concatenate(xi), si, np.concatenate(xj), sj, len(both)
+    out = []
+    for step in (a, a + 1):
+        parts = [_compress(ens.samples[s][step]) for s in both]
+        x = np.concatenate([v for v, _ in parts])
+        w = np.concatenate([c for _, c in parts])
+        idx = np.concatenate([np.full(v.size, s) for s, (v, _) in zip(both, parts)])
+        out.append((x, w, idx))
+    return out[0], out[1], both
+
+
+# ------------------------------------------------------------------ series bootstrap of one pair
+
+
+def _per_series(values, idx, n_s):
+    """Sums over the samples of each series: (n_s,) or (n_s, k) for 2-d values."""
+    if values.ndim == 1:
+        return np.bincount(idx, weights=values, minlength=n_s)
+    return np.stack([np.bincount(idx, weights=v, minlength=n_s) for v in values.T], axis=1)
+
+
+def _boot_variance(side_i, side_j, C, n_s):
+    """Exact replicate values of the variance estimator from per-series power sums."""
+    stats = []
+    for x, w, idx in (side_i, side_j):
+        centre = np.dot(w, x) / w.sum()
+        d = x - centre
+        sums = C @ _per_series(np.column_stack([w, w * d, w * d * d]), idx, n_s)
+        n = sums[:, 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = sums[:, 1] / n
+            var = (sums[:, 2] - n * mean**2) / (n - 1)
+        stats.append((centre + mean, var, n))
+    (mi, vi, ni), (mj, vj, nj) = stats
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = -(mj - mi) / np.sqrt(vi * vj)
+    out[(ni < 2) | (nj < 2) | ~(vi > 0) | ~(vj > 0)] = np.nan
+    return out
+
+
+def _boot_logistic(side_i, side_j, C, n_s):
+    """One Newton step from the pooled fit per replicate, from per-series score and
+    information: second-order close to refitting (checked in the tests), O(n_series)."""
+    (xi, wi, si), (xj, wj, sj) = side_i, side_j
+    ni, mi, vi, _, _ = _moments(xi, wi)
+    nj, mj, vj, _, _ = _moments(xj, wj)
+    beta, _, converged, _, mu, sd = _logistic_fit(xi, wi, xj, wj, mi, vi, mj, vj)
+    if not converged or not np.all(np.isfinite(beta)):
+        return np.full(C.shape[0], np.nan)
+    z = (np.concatenate([xi, xj]) - mu) / sd
+    y = np.concatenate([np.zeros(xi.size), np.ones(xj.size)])
+    w = np.concatenate([wi, wj])
+    idx = np.concatenate([si, sj])
+    eta = beta[0] + beta[1] * z
+    prob = 0.5 * (1.0 + np.tanh(0.5 * eta))
+    r, v = w * (y - prob), w * prob * (1.0 - prob)
+    per = _per_series(np.column_stack([r, r * z, v, v * z, v * z * z]), idx, n_s)
+    g0, g1, h00, h01, h11 = (C @ per).T
+    det = h00 * h11 - h01 * h01
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = beta[1] + (h00 * g1 - h01 * g0) / det
+    out = -slope / sd
+    out[~(det > 0) | (np.abs(slope) > SEPARATION_LIMIT)] = np.nan
+    return out
+
+
+def _boot_histogram(side_i, side_j, C, n_s, bins, min_count):
+    """Replicate values of the histogram estimator on the pooled sample's bins."""
+    (xi, wi, si), (xj, wj, sj) = side_i, side_j
+    lo, hi = max(xi.min(), xj.min()), min(xi.max(), xj.max())
+    edges = np.linspace(lo, hi, bins + 1)
+    counts, totals = [], []
+    for x, w, idx in (side_i, side_j):
+        b = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
+        inside = (x >= lo) & (x <= hi)
+        per = np.zeros((n_s, bins))
+        np.add.at(per, (idx[inside], b[inside]), w[inside])
+        counts.append(C @ per)
+        totals.append(C @ np.bincount(idx, weights=w, minlength=n_s))
+    ci, cj = counts
+    use = (ci >= min_count) & (cj >= min_count)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.log(cj / totals[1][:, None]) - np.log(ci / totals[0][:, None])
+        weight = np.where(use, 1.0 / (1.0 / ci + 1.0 / cj), 0.0)
+    ratio = np.where(use, ratio, 0.0)
+    sw = weight.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xm = (weight * centres).sum(axis=1) / sw
+        ym = (weight * ratio).sum(axis=1) / sw
+        dx = centres[None, :] - xm[:, None]
+        slope = (weight * dx * (ratio - ym[:, None])).sum(axis=1) / (weight * dx * dx).sum(axis=1)
+    out = -slope
+    out[use.sum(axis=1) < 3] = np.nan
+    return out
+
+
+def _boot_refit(side_i, side_j, C, method, options):
+    """Replicate values by refitting the weighted pooled samples (slow; the reference)."""
+    (xi, wi, si), (xj, wj, sj) = side_i, side_j
+    out = np.full(C.shape[0], np.nan)
+    for b, c in enumerate(C):
+        try:
+            out[b] = pair_difference(xi, xj, method, weights_i=wi * c[si], weights_j=wj * c[sj],
+                                     **dict(options, shape_test=False)).value
+        except ValueError:  # OverlapError included: this replicate has no value here
+            pass
+    return out
+
+
+def bootstrap_pair(side_i, side_j, C, method, n_s, options=None, refit=False):
+    """Values of one difference for each row of series multiplicities ``C`` (B, n_s)."""
+    options = dict(options or {})
+    if refit:
+        return _boot_refit(side_i, side_j, C, method, options)
+    if method == "variance":
+        return _boot_variance(side_i, side_j, C, n_s)
+    if method == "logistic":
+        return _boot_logistic(side_i, side_j, C, n_s)
+    return _boot_histogram(side_i, side_j, C, n_s, options.get("bins", 10),
+                           options.get("min_count", 5))
 
 
 @dataclass
@@ -557,11 +702,12 @@ class CurveResult:
     method: str
     P: np.ndarray
     ks: np.ndarray
-    alpha: np.ndarray
+    alpha: np.ndarray  # zero at the reference step (lowest P reached by every series)
     pairs: list  # PairDifference of the pooled samples
     n_series_pair: np.ndarray  # series used for each difference
     boot_alpha: np.ndarray | None  # (n_boot, n_steps), NaN rows where a replicate failed
     n_series: int
+    bridged: tuple = ()  # pairs (index a: steps a, a+1) bridged by the variance estimator
 
     @property
     def step_stderr(self) -> np.ndarray:
@@ -576,13 +722,23 @@ class CurveResult:
 
 
 def angoricity_curve(ens: Ensemble, method: str = "logistic", n_bootstrap: int = 200,
-                     rng: np.random.Generator | None = None, **options) -> CurveResult:
+                     rng: np.random.Generator | None = None, bridge_gaps: bool = False,
+                     refit: bool = False, **options) -> CurveResult:
     """alpha(P) from pooled samples, with a bootstrap over whole series (seeds).
 
     Each replicate draws n_series series with replacement, pools their samples (as
     multiplicity weights) and recomputes every difference; replicates where some
     difference cannot be estimated are kept as NaN rows (counted in the fit output).
     With one series there is no bootstrap (``boot_alpha`` is None).
+
+    A pair without overlap raises OverlapError (naming both pressures). Only with
+    ``bridge_gaps=True`` is such a pair bridged by the variance estimator, which needs no
+    overlap; bridged pairs are listed in ``bridged`` and in the outputs.
+
+    Replicates are cheap: variance and histogram (on the pooled sample's bins) are
+    recomputed exactly from per-series sums; logistic takes one Newton step from the
+    pooled fit with per-series score and information. ``refit=True`` refits every
+    replicate instead (slow; the reference the fast paths are tested against).
     """
     if method not in METHODS:
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
@@ -595,28 +751,43 @@ def angoricity_curve(ens: Ensemble, method: str = "logistic", n_bootstrap: int =
     steps = ens.P.size - 1
     pairs, used = [], np.zeros(steps, dtype=np.int64)
     boot_steps = np.full((n_bootstrap, steps), np.nan) if boot else None
-    boot_opts = dict(options, shape_test=False)
+    bridged: list[int] = []
     for a in range(steps):
-        xi, si, xj, sj, n_both = _pair_arrays(ens, a)
-        used[a] = n_both
-        pairs.append(pair_difference(xi, xj, method, P_i=float(ens.P[a]),
-                                     P_j=float(ens.P[a + 1]), **options))
+        side_i, side_j, both = _pair_arrays(ens, a)
+        (xi, wi, _), (xj, wj, _) = side_i, side_j
+        used[a] = len(both)
+        pair_method, pair_opts = method, options
+        try:
+            pair = pair_difference(xi, xj, method, P_i=float(ens.P[a]), P_j=float(ens.P[a + 1]),
+                                   weights_i=wi, weights_j=wj, **options)
+        except OverlapError as exc:
+            if not bridge_gaps:
+                raise OverlapError(f"{exc} (estimator {method!r}; angoricity.bridge_gaps"
+                                   " would bridge it with the variance estimator)") from None
+            pair_method, pair_opts = "variance", {"require_overlap": False}
+            pair = pair_difference(xi, xj, "variance", P_i=float(ens.P[a]),
+                                   P_j=float(ens.P[a + 1]), weights_i=wi, weights_j=wj,
+                                   require_overlap=False)
+            bridged.append(a)
+        pairs.append(pair)
         if not boot:
             continue
-        for b in range(n_bootstrap):
-            wi, wj = counts[b][si].astype(float), counts[b][sj].astype(float)
-            if wi.sum() < 2 or wj.sum() < 2:
-                continue
-            try:
-                boot_steps[b, a] = pair_difference(xi, xj, method, weights_i=wi, weights_j=wj,
-                                                   **boot_opts).value
-            except (OverlapError, ValueError):
-                pass
+        C = counts.copy()
+        for b in np.flatnonzero(C[:, both].sum(axis=1) == 0):
+            # None of the series reaching these steps was drawn: draw among them (a
+            # conditional bootstrap for the ends of the ladder, where only some reach).
+            C[b] = 0
+            C[b, both] = rng.multinomial(len(both), np.full(len(both), 1.0 / len(both)))
+        boot_steps[:, a] = bootstrap_pair(side_i, side_j, C, pair_method, n_s, pair_opts, refit)
+    ref = ens.reference
     alpha = np.concatenate([[0.0], np.cumsum([p.value for p in pairs])])
+    alpha -= alpha[ref]
     boot_alpha = None
     if boot:
         boot_alpha = np.concatenate([np.zeros((n_bootstrap, 1)), np.cumsum(boot_steps, axis=1)], axis=1)
-    return CurveResult(method, ens.P.copy(), ens.ks.copy(), alpha, pairs, used, boot_alpha, n_s)
+        boot_alpha -= boot_alpha[:, ref : ref + 1]
+    return CurveResult(method, ens.P.copy(), ens.ks.copy(), alpha, pairs, used, boot_alpha, n_s,
+                       tuple(bridged))
 
 
 def _interval(values: np.ndarray) -> tuple[float | None, float | None, float | None]:
@@ -637,7 +808,15 @@ SINGLE_SERIES_NOTE = (
 def fit_curve(curve: CurveResult, d: int, m: int, P_min: float | None = None,
               P_max: float | None = None) -> dict:
     """Fit A, P_c, offset; confidence intervals from refitting every series-bootstrap replicate."""
-    fit = fit_angoricity(curve.P, curve.alpha, curve.step_stderr, P_min, P_max)
+    try:
+        fit = fit_angoricity(curve.P, curve.alpha, curve.step_stderr, P_min, P_max)
+    except ValueError as exc:
+        # The curve stands without a fit (a too-short ladder inside the range): say so.
+        keys = ("A", "c1", "P_c", "offset", "A_over_dm", "chi2_dof", "A_err", "A_ci",
+                "P_c_err", "P_c_ci", "A_over_dm_err", "A_over_dm_ci")
+        return {**{k: None for k in keys}, "fit_P_min": P_min, "fit_P_max": P_max,
+                "n_points": 0, "n_series": curve.n_series, "n_bootstrap": 0,
+                "n_bootstrap_failed": 0, "note": f"no fit: {exc}"}
     out = {
         "A": fit.A, "c1": fit.c1, "P_c": fit.P_c if np.isfinite(fit.P_c) else None,
         "offset": fit.offset, "A_over_dm": fit.A / (d * m),
@@ -650,6 +829,10 @@ def fit_curve(curve: CurveResult, d: int, m: int, P_min: float | None = None,
     }
     if not np.isfinite(fit.P_c):
         out["note"] = "c1 = A/sqrt(P_c) <= 0 in the fit range: no crossover pressure. "
+    out["n_bridged"] = len(curve.bridged)
+    if curve.bridged:
+        out["note"] += (f"{len(curve.bridged)} of {len(curve.pairs)} differences had no overlap"
+                        " and were bridged by the variance estimator (step_method in the curve). ")
     if curve.boot_alpha is None:
         out["note"] += SINGLE_SERIES_NOTE
         return out
@@ -697,6 +880,7 @@ def curve_frame(curve: CurveResult) -> pd.DataFrame:
         "step_value": per_step(np.array([p.value for p in curve.pairs])),
         "step_stderr_iid": per_step(curve.step_stderr),
         "step_n_series": per_step(curve.n_series_pair.astype(float)),
+        "step_method": [""] + [p.method for p in curve.pairs],
         "separation": per_step(np.array([g.separation for g in diag])),
         "k_eff": per_step(np.array([g.k_eff_j for g in diag])),
         "shape_z": per_step(np.array([g.shape_z for g in diag])),
@@ -728,7 +912,8 @@ def ladder_diagnostics(curves: Mapping[str, CurveResult]) -> dict:
 def analyze(series_list: Sequence, estimators: Sequence[str] = METHODS, main: str = "logistic",
             d: int | None = None, m: int | None = None, bins: int = 10,
             P_min: float | None = None, P_max: float | None = None,
-            n_bootstrap: int = 200, seed: int = 0) -> tuple[pd.DataFrame, dict]:
+            n_bootstrap: int = 200, seed: int = 0,
+            bridge_gaps: bool = False) -> tuple[pd.DataFrame, dict]:
     """Curves of every estimator and their fits: the two outputs of the angoricity rule."""
     for name in estimators:
         if name not in METHODS:
@@ -744,11 +929,17 @@ def analyze(series_list: Sequence, estimators: Sequence[str] = METHODS, main: st
     for i, name in enumerate(estimators):
         options = {"bins": bins} if name == "histogram" else {}
         # The same seed replicates for every estimator, so their spreads compare directly.
-        curve = angoricity_curve(ens, name, n_bootstrap, np.random.default_rng(seed), **options)
+        curve = angoricity_curve(ens, name, n_bootstrap, np.random.default_rng(seed),
+                                 bridge_gaps=bridge_gaps, **options)
         curves[name] = curve
         fits[name] = fit_curve(curve, d, m, P_min, P_max)
         frames.append(curve_frame(curve))
+    if ens.dropped:
+        for fit in fits.values():
+            fit["note"] = (f"{ens.dropped} ladder steps reached by a single series were left"
+                           f" out. {fit['note']}").strip()
     doc = {"main_estimator": main, "d": d, "m": m, "n_series": ens.n_series,
+           "reference_k": int(ens.ks[ens.reference]), "steps_dropped": ens.dropped,
            "estimators": fits, "diagnostics": ladder_diagnostics(curves)}
     doc.update({k: v for k, v in fits[main].items()})
     return pd.concat(frames, ignore_index=True), doc

@@ -19,6 +19,7 @@ COMMAND_MODULES: list[str] = [
     "localpressure",
     "angoricity",
     "rigidity",
+    "forcevolume",
     "scaling",
     "figures",
 ]

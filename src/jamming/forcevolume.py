@@ -31,8 +31,10 @@ well defined and equals that of the cone in the row space of C (the Gaussian fac
 which is what is computed; the result says so (``diagnostics['pointed'] = False``) and a
 warning is issued. An empty interior gives V = 0, log V = -inf, reported as such.
 
-This module must not read or write files, and knows nothing about packings beyond the
-requirement that the SSS basis be orthonormal.
+The series driver at the end (``forcevolume_series``, ``load_forcevolume``) applies this
+to every ladder step of a rigidity series and reads/writes the ``forcevolume_series`` CSV
+of docs/CONTRACTS.md through ``jamming.io``. Apart from that this module must not touch
+files, and it knows nothing about packings beyond requiring an orthonormal SSS basis.
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 from scipy import linalg, optimize, special
@@ -425,7 +428,7 @@ def _triangulated_log_p(red: ReducedCone, rng, opts: dict, start: float):
             f"(> max_ray_bound={opts['max_ray_bound']:.3g}); use method='rare_event'"
         )
     try:
-        verts = _cross_section_vertices(red.G)
+        verts = _guarded(_cross_section_vertices, red.G, start, opts, "the extreme rays")
     except QhullError as exc:
         raise ExactRefused(f"exact: Qhull failed on the extreme rays: {str(exc).splitlines()[0]}") from None
     diag["n_rays"] = int(verts.shape[0])
@@ -433,10 +436,9 @@ def _triangulated_log_p(red: ReducedCone, rng, opts: dict, start: float):
         raise ExactRefused(f"exact: {verts.shape[0]} extreme rays exceed max_rays={opts['max_rays']}")
     _check_time(start, opts, "after the ray enumeration")
     try:
-        tri = ConvexHull(verts, qhull_options="Qt")
+        simplices = _guarded(_hull_simplices, verts, start, opts, "the triangulation")
     except QhullError as exc:
         raise ExactRefused(f"exact: Qhull failed on the triangulation: {str(exc).splitlines()[0]}") from None
-    simplices = tri.simplices
     diag["n_simplices"] = int(simplices.shape[0])
     if simplices.shape[0] > opts["max_simplices"]:
         raise ExactRefused(
@@ -523,6 +525,72 @@ def _gm_log_integral(V: np.ndarray, bary: np.ndarray, w: np.ndarray, k: int):
         return top[:, 0] + np.log(np.where(s > 0, s, np.nan)), top[:, 0]
 
 
+def _hull_simplices(verts: np.ndarray) -> np.ndarray:
+    """Boundary simplices of conv(verts) ('Qt': merged facets triangulated)."""
+    return ConvexHull(verts, qhull_options="Qt").simplices
+
+
+def _child(conn, func, arg, mem_bytes):  # pragma: no cover - runs in a forked process
+    try:
+        if mem_bytes:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_AS, (mem_bytes, mem_bytes))
+        conn.send(("ok", func(arg)))
+    except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent
+        conn.send(("error", exc))
+    finally:
+        conn.close()
+
+
+def _guarded(func, arg: np.ndarray, start: float, opts: dict, what: str):
+    """Run a Qhull step within the remaining time and the memory budget.
+
+    Qhull cannot be interrupted from Python, so a large step runs in a forked child that
+    is killed when the time budget runs out (and is capped at ``memory_budget_mb``).
+    Small inputs run in-process: forking costs more than they do.
+    """
+    if arg.shape[0] <= opts["inprocess_max_points"]:
+        return func(arg)
+    import multiprocessing as mp
+
+    try:
+        ctx = mp.get_context("fork")
+    except ValueError:  # pragma: no cover - no fork on this platform
+        return func(arg)
+    remaining = opts["time_budget"] - (time.perf_counter() - start)
+    if remaining <= 0:
+        _check_time(start, opts, f"before {what}")
+    parent, child = ctx.Pipe(duplex=False)
+    mem = int(opts["memory_budget_mb"] * 2**20) if opts["memory_budget_mb"] else 0
+    proc = ctx.Process(target=_child, args=(child, func, arg, mem), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        if not parent.poll(remaining):
+            raise ExactRefused(
+                f"exact: Qhull did not finish {what} within the time budget of "
+                f"{opts['time_budget']:g} s ({arg.shape[0]} points in dimension {arg.shape[1]}); "
+                "use method='rare_event'"
+            )
+        try:
+            status, payload = parent.recv()
+        except EOFError:
+            raise ExactRefused(
+                f"exact: Qhull died during {what} (memory budget {opts['memory_budget_mb']} MB?)"
+            ) from None
+    finally:
+        if proc.is_alive():
+            proc.kill()
+        proc.join()
+        parent.close()
+    if status == "error":
+        if isinstance(payload, MemoryError):
+            raise ExactRefused(f"exact: {what} exceeded the memory budget of {opts['memory_budget_mb']} MB")
+        raise payload
+    return payload
+
+
 def _check_time(start: float, opts: dict, where: str) -> None:
     if time.perf_counter() - start > opts["time_budget"]:
         raise ExactRefused(
@@ -541,6 +609,8 @@ _EXACT_DEFAULTS = {
     "piece_rtol": 1e-6,
     "orthant_samples": 20_000,
     "time_budget": 300.0,
+    "memory_budget_mb": 8000,
+    "inprocess_max_points": 400,
 }
 
 
@@ -720,3 +790,160 @@ def force_volume(
     res = solid_angle(F, method=method, rng=rng, **options)
     res.diagnostics["orthonormal_error"] = gram_err
     return res
+
+
+# ------------------------------------------------------------ per-ladder-step series
+
+KIND = "forcevolume_series"
+COLUMNS = ["k", "P", "delta_z", "V_f", "log_V_f", "stderr", "log_stderr", "method", "seconds", "converged", "note"]
+
+
+@dataclass(frozen=True)
+class SeriesSettings:
+    """What the force volume of a series depends on (also the resume signature)."""
+
+    max_delta_z: int = 40
+    method: str = "auto"
+    exact_max_delta_z: int = 6
+    n_runs: int = 4
+    n_particles: int = 1000
+    exact_time_budget: float = 120.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        for name in ("max_delta_z", "exact_max_delta_z"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.n_runs < 2:
+            raise ValueError(f"n_runs must be >= 2 (the error bar needs repeats), got {self.n_runs}")
+        if self.n_particles < 100:
+            raise ValueError(f"n_particles must be >= 100, got {self.n_particles}")
+        if not self.exact_time_budget > 0:
+            raise ValueError(f"exact_time_budget must be positive, got {self.exact_time_budget}")
+
+    def options(self) -> dict[str, Any]:
+        opts: dict[str, Any] = {"time_budget": float(self.exact_time_budget)}
+        if self.method in ("auto", "rare_event"):
+            opts.update(n_particles=int(self.n_particles), n_runs=int(self.n_runs))
+        if self.method == "auto":
+            opts["auto_exact_max_dim"] = int(self.exact_max_delta_z) + 1
+        return opts
+
+
+def step_rng(seed: int, k: int) -> np.random.Generator:
+    """Independent, order-free random stream of ladder step k of series `seed`."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(k) + 2**31]))
+
+
+def force_volume_row(k: int, P: float, delta_z: int, F, settings: SeriesSettings, flag: str = "") -> dict:
+    """One CSV row: V_f of one ladder step, or NaN with the reason in ``note``."""
+    row = {"k": int(k), "P": float(P), "delta_z": int(delta_z), "V_f": np.nan, "log_V_f": np.nan,
+           "stderr": np.nan, "log_stderr": np.nan, "method": "none", "seconds": 0.0,
+           "converged": False, "note": ""}
+    if F is None:
+        row["note"] = "no SSS basis stored for this step" + (f" (rigidity flag: {flag})" if flag else "")
+        return row
+    F = np.asarray(F, dtype=float)
+    if F.shape[1] != delta_z + 1:
+        row["note"] = f"SSS basis has {F.shape[1]} columns, expected Delta Z + 1 = {delta_z + 1}"
+        return row
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = force_volume(F, method=settings.method, rng=step_rng(settings.seed, k), **settings.options())
+    except (SolidAngleError, ValueError) as exc:
+        row.update(seconds=time.perf_counter() - start, note=f"failed: {exc}")
+        return row
+    notes = [str(w.message) for w in caught]
+    if "exact_refused" in res.diagnostics:
+        notes.insert(0, f"exact refused, used rare_event: {res.diagnostics['exact_refused']}")
+    if flag:
+        notes.insert(0, f"rigidity flag: {flag}")
+    row.update(V_f=res.value, log_V_f=res.log_value, stderr=res.stderr, log_stderr=res.log_stderr,
+               method=res.method, seconds=res.seconds, converged=res.converged,
+               note="; ".join(notes).replace("\n", " "))
+    return row
+
+
+def forcevolume_series(steps, out_path, record: Mapping[str, str], settings: SeriesSettings,
+                       resume: bool = True, log=None):
+    """V_f of every step with Delta Z <= settings.max_delta_z; writes the CSV of CONTRACTS.md.
+
+    ``steps`` yields (k, P, delta_z, flag, get_F) with ``get_F()`` returning the SSS basis
+    or None. Finished rows go to ``<out>.partial.jsonl`` as they come, so a killed job
+    resumes where it stopped (only with identical settings).
+    """
+    import json
+
+    import pandas as pd
+
+    from jamming.io import canonical_json, write_csv
+
+    out_path = Path(out_path)
+    partial = out_path.with_name(out_path.name + ".partial.jsonl")
+    signature = canonical_json(asdict(settings))
+    done: dict[int, dict] = {}
+    if resume and partial.exists():
+        lines = partial.read_text().splitlines()
+        if lines and json.loads(lines[0]).get("signature") == signature:
+            for line in lines[1:]:
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    break  # a torn last line from a killed job
+                done[int(row["k"])] = row
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    if not done:
+        partial.write_text(json.dumps({"signature": signature}) + "\n")
+    rows = []
+    with partial.open("a") as fh:
+        for k, P, delta_z, flag, get_F in steps:
+            if int(delta_z) > settings.max_delta_z or int(delta_z) < 0:
+                continue
+            if int(k) in done:
+                rows.append(done[int(k)])
+                continue
+            row = force_volume_row(k, P, int(delta_z), get_F(), settings, flag)
+            fh.write(json.dumps(row, default=_json_default) + "\n")
+            fh.flush()
+            rows.append(row)
+            if log is not None:
+                log(f"step k={int(k):+d} P={float(P):.4g} Delta Z={int(delta_z)}: log V_f = "
+                    f"{row['log_V_f']:.4f} +- {row['log_stderr']:.2g} ({row['method']}, "
+                    f"{row['seconds']:.2f} s){' NOTE: ' + row['note'] if row['note'] else ''}")
+    frame = pd.DataFrame(rows, columns=COLUMNS)
+    if len(frame):
+        frame = frame.sort_values("P", kind="stable").reset_index(drop=True)
+    write_csv(out_path, frame, KIND, record)
+    partial.unlink()
+    return frame
+
+
+def rigidity_steps(series):
+    """Adapt a ``jamming.rigidity.RigiditySeries`` to the steps of forcevolume_series."""
+    table = series.table
+    for _, row in table.iterrows():
+        k = int(row["k"])
+        flag = str(row["flag"]) if "flag" in table and isinstance(row["flag"], str) else ""
+        yield k, float(row["P"]), int(row["delta_z"]), flag, (lambda k=k: series.sss(k))
+
+
+def load_forcevolume(path):
+    """Read a ``forcevolume_series`` CSV: (DataFrame sorted by P, provenance dict)."""
+    from jamming.io import FileFormatError, read_csv
+
+    frame, record = read_csv(path, KIND)
+    missing = [c for c in COLUMNS if c not in frame.columns]
+    if missing:
+        raise FileFormatError(f"{path}: forcevolume_series without columns {missing}")
+    frame["note"] = frame["note"].fillna("").astype(str)
+    return frame.sort_values("P", kind="stable").reset_index(drop=True), record
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o).__name__)

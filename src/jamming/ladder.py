@@ -139,9 +139,11 @@ class _Trial:
         self.vp = vp
 
 
-def _minimize(settings, positions, positions_lo, diameters, box_length, P_target, options):
+def _minimize(settings, positions, positions_lo, diameters, box_length, P_target, options,
+              previous_diameters=None):
     try:
-        return minimize(positions, diameters, box_length, options, positions_lo=positions_lo)
+        return minimize(positions, diameters, box_length, options, positions_lo=positions_lo,
+                        previous_diameters=previous_diameters)
     except MinimizationError as exc:
         raise ConvergenceError(
             f"{_describe(settings, P_target)}: {exc} (residual reached {exc.residual:.3g},"
@@ -161,6 +163,7 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
     options = _options(settings)
     base_pos, base_lo = start["positions"], start["positions_lo"]
     phi0, D0 = start["phi"], start["diameters"]
+    base_D = D0
     lo = hi = None  # phi known to give P below / above the target
     points = []  # jammed (phi, P), most recent last
     if start["P"] > 0:
@@ -177,7 +180,7 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
         if phi <= 0:
             phi = 0.5 * (lo if lo is not None else phi0)
         D = _scale_to(D0, phi0, phi, d)
-        trial = _Trial(_minimize(settings, base_pos, base_lo, D, L, P_target, options), D, L, d)
+        trial = _Trial(_minimize(settings, base_pos, base_lo, D, L, P_target, options, base_D), D, L, d)
         fire_its += trial.result.fire_iterations
         newton_its += trial.result.newton_iterations
         pair_evals += trial.result.pair_evaluations
@@ -195,7 +198,7 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
         else:
             hi = phi if hi is None else min(hi, phi)
         if trial.result.jammed:
-            base_pos, base_lo = trial.result.positions, trial.result.positions_lo
+            base_pos, base_lo, base_D = trial.result.positions, trial.result.positions_lo, D
             if points:
                 s = (trial.P - points[-1][1]) / (phi - points[-1][0])
                 if np.isfinite(s) and s > 0:

@@ -75,7 +75,7 @@ class MinimizeOptions:
     max_contact_changes: int = 6
     fire_retries: int = 3
     newton_first_below: float = 1.0  # start with Newton when the start residual is below this
-    newton_first_iterations: int = 8
+    newton_first_iterations: int = 5
     skin: float = 0.3
     fire: FireParameters = field(default_factory=FireParameters)
 
@@ -217,133 +217,178 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
 
 
 # --- extended-precision forces on a fixed candidate pair list (Newton polish) ---------
+#
+# Positions are double-double pairs (hi, lo) of float64. Separations are formed exactly
+# (TwoSum) before rounding to longdouble, so their error is ~1e-19 of a diameter however
+# wide the box is; forces, overlaps and residuals are then evaluated in longdouble.
+
+
+def _two_diff(a, b):
+    s = a - b
+    bb = s - a
+    return s, (a - (s - bb)) - (b + bb)
+
+
+def dd_add(hi, lo, v):
+    """(hi, lo) + v for float64 arrays, renormalised."""
+    s = hi + v
+    bb = s - hi
+    e = (hi - (s - bb)) + (v - bb) + lo
+    h = s + e
+    return h, e - (h - s)
+
+
+def separations(hi, lo, box_length, pairs) -> np.ndarray:
+    """Minimum-image r_j - r_i in longdouble from double-double positions."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    s, e = _two_diff(hi[j], hi[i])
+    t = np.floor(s / box_length + 0.5) * box_length  # |n| <= 1 for positions near [0, L): exact
+    s2, e2 = _two_diff(s, t)
+    return s2.astype(LONG) + (e + e2 + (lo[j] - lo[i])).astype(LONG)
+
 
 @dataclass
 class _State:
-    forces: np.ndarray  # (N, d) longdouble
-    contacts: np.ndarray  # (n_c, 2) pairs with r < s
-    stable: np.ndarray  # (N,) bool
+    forces: np.ndarray  # (N, d) longdouble, from the pairs in ``pairs``
+    pairs: np.ndarray  # the network the forces come from
+    mask: np.ndarray  # that network as a mask over the candidate pairs
+    contacts: np.ndarray  # the pairs that actually overlap (r < s)
+    stable: np.ndarray  # (N,) bool, from ``contacts``
     stable_key: bytes  # identity of the contact set among stable particles
-    residual: float
-    norm: float  # 2-norm of the net force on stable particles
+    residual: float  # max |F| on stable / mean stable contact force
+    norm: float  # 2-norm of all net forces (line-search merit)
     energy: float
     virial: float
 
 
-def _extended_state(x, diameters, box_length, pairs) -> _State:
-    n, d = x.shape
-    L = LONG(box_length)
-    i, j = pairs[:, 0], pairs[:, 1]
-    sep = x[j] - x[i]
-    sep -= L * np.floor(sep / L + LONG(0.5))
+def _state(hi, lo, diameters, box_length, candidates, active=None) -> _State:
+    """Forces from the ``active`` pairs (stretched ones pull; default: overlapping ones)."""
+    n, d = hi.shape
+    sep = separations(hi, lo, box_length, candidates)
     r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-    s = LONG(0.5) * (diameters[i].astype(LONG) + diameters[j].astype(LONG))
+    s = LONG(0.5) * (diameters[candidates[:, 0]].astype(LONG) + diameters[candidates[:, 1]].astype(LONG))
     touching = r < s
-    sep, r, s = sep[touching], r[touching], s[touching]
-    contacts = pairs[touching]
-    overlap = 1 - r / s
-    f = 2 * overlap / s
+    use = touching if active is None else active
+    overlap = 1 - r[use] / s[use]
+    f = 2 * overlap / s[use]
     forces = np.zeros((n, d), dtype=LONG)
-    fv = (f / r)[:, None] * sep
-    np.add.at(forces, contacts[:, 1], fv)
-    np.add.at(forces, contacts[:, 0], -fv)
+    fv = (f / r[use])[:, None] * sep[use]
+    network = candidates[use]
+    np.add.at(forces, network[:, 1], fv)
+    np.add.at(forces, network[:, 0], -fv)
+    contacts = candidates[touching]
     stable = stable_mask(n, d, contacts)
     among = stable[contacts[:, 0]] & stable[contacts[:, 1]]
+    f_true = 2 * (1 - r[touching] / s[touching]) / s[touching]
     if among.any():
-        mean_f = float(np.mean(f[among]))
         net = np.sqrt(np.einsum("ij,ij->i", forces[stable], forces[stable]))
-        residual = float(net.max()) / mean_f
-        norm = float(np.sqrt(np.sum(net * net)))
+        residual = float(net.max()) / float(np.mean(f_true[among]))
     else:
-        residual, norm = np.inf, np.inf
+        residual = np.inf
+    norm = float(np.sqrt(np.sum(forces * forces)))
     return _State(
-        forces, contacts, stable, contacts[among].tobytes(), residual, norm,
-        float(np.sum(overlap * overlap)), float(np.sum(f * r)),
+        forces, network, use, contacts, stable, contacts[among].tobytes(), residual, norm,
+        float(np.sum(overlap * overlap)), float(np.sum(f * r[use])),
     )
 
 
-def _newton_step(x, diameters, box_length, state: _State) -> np.ndarray:
-    """Solve H dx = F on the contact network, one stable particle pinned."""
-    n, d = x.shape
-    x64 = x.astype(np.float64)
-    rows, cols, vals = hessian_blocks(x64, diameters, float(box_length), state.contacts)
+def _newton_step(hi, diameters, box_length, state: _State) -> np.ndarray:
+    """Solve H dx = F on the network of ``state``, one stable particle pinned."""
+    n, d = hi.shape
+    rows, cols, vals = hessian_blocks(hi, diameters, float(box_length), state.pairs, True)
     hess = sp.csr_matrix((vals, (rows, cols)), shape=(n * d, n * d))
-    in_contact = np.zeros(n, dtype=bool)
-    in_contact[state.contacts.ravel()] = True
-    pinned = int(np.flatnonzero(state.stable)[0])
-    in_contact[pinned] = False
-    particles = np.flatnonzero(in_contact)
+    in_network = np.zeros(n, dtype=bool)
+    in_network[state.pairs.ravel()] = True
+    stable = stable_mask(n, d, state.pairs)
+    pinned = int(np.flatnonzero(stable)[0])
+    in_network[pinned] = False
+    particles = np.flatnonzero(in_network)
     dofs = (particles[:, None] * d + np.arange(d)[None, :]).ravel()
     a = hess[dofs][:, dofs].tocsc()
     # Rattlers that still touch something have a (near) singular block: a small spring
     # pulls their Newton step towards "leave the contact" instead of off to infinity.
-    rattler = np.repeat(~state.stable[particles], d)
+    rattler = np.repeat(~stable[particles], d)
     if rattler.any():
         mu = 1e-3 * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
     rhs = state.forces.reshape(-1)[dofs].astype(np.float64)
     solution = spla.splu(a, permc_spec="MMD_AT_PLUS_A").solve(rhs)
-    dx = np.zeros(n * d, dtype=LONG)
+    dx = np.zeros(n * d)
     dx[dofs] = solution
     return dx.reshape(n, d)
 
 
-def newton_polish(x, diameters, box_length, tolerance: float, max_iterations: int,
-                  max_contact_changes: int, skin: float):
-    """Newton on the contact network in extended precision.
+def newton_polish(hi, lo, diameters, box_length, tolerance: float, max_iterations: int,
+                  max_contact_changes: int, skin: float, margin: float = 0.0):
+    """Active-set Newton on the contact network in extended precision.
 
-    Returns (x, state, iterations, converged).
+    The first network is every pair with r < s (1 + margin): after the diameters shrank,
+    the contacts that are about to open still hold the packing together (stretched) for
+    the first step, so its Hessian stays positive. After every step the network becomes
+    the set of pairs that overlap. Returns (hi, lo, state, iterations, converged).
     """
-    x = np.array(x, dtype=LONG, copy=True)
-    skin = skin * float(diameters.min())
-    pairs = build_pairs(x.astype(np.float64), diameters, float(box_length), skin)
-    xref = x.astype(np.float64)
-    state = _extended_state(x, diameters, box_length, pairs)
+    hi = np.array(hi, dtype=np.float64, copy=True)
+    lo = np.zeros_like(hi) if lo is None else np.array(lo, dtype=np.float64, copy=True)
+    skin = skin * float(diameters.min()) + margin * float(diameters.max())
+    candidates = build_pairs(hi, diameters, float(box_length), skin)
+    reference = hi.copy()
+
+    def evaluate(hi, lo, candidates, active_pairs=None):
+        active = None
+        if active_pairs is not None:
+            sep = separations(hi, lo, box_length, candidates)
+            r = np.sqrt(np.einsum("ij,ij->i", sep, sep)).astype(np.float64)
+            s = 0.5 * (diameters[candidates[:, 0]] + diameters[candidates[:, 1]])
+            active = r < s * (1 + active_pairs)
+        return _state(hi, lo, diameters, box_length, candidates, active)
+
+    true = _state(hi, lo, diameters, box_length, candidates)
+    network = evaluate(hi, lo, candidates, margin) if margin > 0 else true
     changes = 0
     iterations = 0
     while True:
-        if state.residual <= tolerance:
-            return x, state, iterations, True
-        if iterations >= max_iterations or not state.stable.any():
-            return x, state, iterations, False
+        if true.residual <= tolerance:
+            return hi, lo, true, iterations, True
+        if iterations >= max_iterations or not network.stable.any():
+            return hi, lo, true, iterations, False
         try:
-            dx = _newton_step(x, diameters, box_length, state)
+            dx = _newton_step(hi, diameters, box_length, network)
         except (RuntimeError, ValueError):  # singular factor
-            return x, state, iterations, False
+            return hi, lo, true, iterations, False
         iterations += 1
         t = 1.0
         for _ in range(12):
-            trial = x + LONG(t) * dx
-            moved = max_displacement_sq(trial.astype(np.float64), xref)
-            trial_pairs = pairs
-            if moved > 0.25 * skin * skin:
-                trial_pairs = build_pairs(trial.astype(np.float64), diameters, float(box_length), skin)
-            new = _extended_state(trial, diameters, box_length, trial_pairs)
-            if new.norm < state.norm or new.residual <= tolerance:
+            new_hi, new_lo = dd_add(hi, lo, t * dx)
+            # the merit is evaluated on the same network the step was computed on
+            trial_network = _state(new_hi, new_lo, diameters, box_length, candidates, network.mask)
+            if trial_network.norm < network.norm:
                 break
             t *= 0.5
         else:
-            return x, state, iterations, False
-        if trial_pairs is not pairs:
-            pairs, xref = trial_pairs, trial.astype(np.float64)
-        if new.stable_key != state.stable_key:
+            return hi, lo, true, iterations, False
+        if max_displacement_sq(new_hi, reference) > 0.25 * skin * skin:
+            candidates = build_pairs(new_hi, diameters, float(box_length), skin)
+            reference = new_hi.copy()
+        hi, lo = new_hi, new_lo
+        new_true = _state(hi, lo, diameters, box_length, candidates)
+        if new_true.stable_key != network.stable_key:
             changes += 1
             if changes > max_contact_changes:
-                return trial, new, iterations, False
-        x, state = trial, new
+                return hi, lo, new_true, iterations, False
+        true = network = new_true
 
 
-def _split(x_long: np.ndarray, box_length: float) -> tuple[np.ndarray, np.ndarray]:
-    L = LONG(box_length)
-    x_long = x_long - L * np.floor(x_long / L)
-    hi = x_long.astype(np.float64)
-    hi[hi >= box_length] -= box_length
-    lo = (x_long - hi.astype(LONG)).astype(np.float64)
-    return hi, lo
+def _wrap(hi, lo, box_length):
+    """Shift whole boxes so that hi lies in [0, L); the rounding error goes into lo."""
+    shift = np.floor(hi / box_length) * box_length
+    h, e = _two_diff(hi, shift)
+    h, l = dd_add(h, lo, e)
+    h = np.where(h >= box_length, h - box_length, h)  # exact (Sterbenz)
+    return h, l
 
 
 def extended_positions(positions, positions_lo=None) -> np.ndarray:
-    """positions + positions_lo in longdouble (the packing as minimised)."""
+    """positions + positions_lo rounded to longdouble (the packing as minimised)."""
     x = np.asarray(positions, dtype=np.float64).astype(LONG)
     if positions_lo is not None:
         x = x + np.asarray(positions_lo, dtype=np.float64).astype(LONG)
@@ -352,72 +397,89 @@ def extended_positions(positions, positions_lo=None) -> np.ndarray:
 
 def residual(positions, diameters, box_length, positions_lo=None) -> float:
     """max |net force on a non-rattler| / mean contact force, in extended precision."""
-    x = extended_positions(positions, positions_lo)
+    hi = np.ascontiguousarray(positions, dtype=np.float64)
+    lo = np.zeros_like(hi) if positions_lo is None else np.asarray(positions_lo, dtype=np.float64)
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
-    pairs = build_pairs(x.astype(np.float64), diameters, float(box_length), 0.05 * float(diameters.min()))
-    return _extended_state(x, diameters, box_length, pairs).residual
+    pairs = build_pairs(hi, diameters, float(box_length), 0.05 * float(diameters.min()))
+    return _state(hi, lo, diameters, box_length, pairs).residual
+
+
+def contact_forces(positions, diameters, box_length, positions_lo=None):
+    """Contacts (pairs i < j) and their forces f_ij (paper convention), in extended precision."""
+    hi = np.ascontiguousarray(positions, dtype=np.float64)
+    lo = np.zeros_like(hi) if positions_lo is None else np.asarray(positions_lo, dtype=np.float64)
+    diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    pairs = build_pairs(hi, diameters, float(box_length), 0.05 * float(diameters.min()))
+    sep = separations(hi, lo, box_length, pairs)
+    r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
+    s = LONG(0.5) * (diameters[pairs[:, 0]].astype(LONG) + diameters[pairs[:, 1]].astype(LONG))
+    touching = r < s
+    f = 2 * (1 - r[touching] / s[touching]) / s[touching]
+    return pairs[touching], f.astype(np.float64)
 
 
 def minimize(positions, diameters, box_length, options: MinimizeOptions = MinimizeOptions(),
-             positions_lo=None) -> MinimizeResult:
+             positions_lo=None, previous_diameters=None) -> MinimizeResult:
     """Minimise the energy at fixed diameters and box; raises MinimizationError on failure.
 
+    ``previous_diameters``: the diameters at which ``positions`` was a minimum; Newton's
+    first network then keeps the contacts that the change of diameters is opening.
     An unjammed result (energy reaches zero) is returned with ``jammed=False``.
     """
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
     box_length = float(box_length)
-    x_long = extended_positions(positions, positions_lo)
+    hi = np.array(positions, dtype=np.float64, order="C", copy=True)
+    lo = np.zeros_like(hi) if positions_lo is None else np.array(positions_lo, dtype=np.float64)
+    margin = 0.0
+    if previous_diameters is not None:
+        margin = 2.0 * float(np.max(np.abs(diameters / np.asarray(previous_diameters) - 1.0)))
     fire_iterations = newton_iterations = pair_evals = 0
     best_residual = np.inf
 
-    def finish(x_long, state, jammed):
-        hi, lo = _split(x_long, box_length)
+    def finish(hi, lo, state, jammed):
+        hi, lo = _wrap(hi, lo, box_length)
         return MinimizeResult(
             hi, lo, state.energy if jammed else 0.0, state.virial if jammed else 0.0,
             state.residual if jammed else 0.0, int(state.stable.sum()) if jammed else 0, jammed,
             fire_iterations, newton_iterations, pair_evals,
         )
 
-    x64 = x_long.astype(np.float64)
-    forces = np.empty_like(x64)
-    pairs = build_pairs(x64, diameters, box_length, 0.0)
-    _, _, fsum, n_c = harmonic_forces(x64, diameters, box_length, pairs, forces)
-    start_residual = np.sqrt(_max_force_sq(forces)) / (fsum / n_c) if n_c else np.inf
-    if start_residual <= options.newton_first_below:
-        x_new, state, its, ok = newton_polish(
-            x_long, diameters, box_length, options.tolerance, options.newton_first_iterations,
-            options.max_contact_changes, options.skin / 6,
+    def polish(hi, lo, iterations, margin):
+        return newton_polish(
+            hi, lo, diameters, box_length, options.tolerance, iterations,
+            options.max_contact_changes, options.skin / 6, margin,
         )
+
+    forces = np.empty_like(hi)
+    pairs = build_pairs(hi, diameters, box_length, 0.0)
+    _, _, fsum, n_c = harmonic_forces(hi, diameters, box_length, pairs, forces)
+    start_residual = np.sqrt(_max_force_sq(forces)) / (fsum / n_c) if n_c else np.inf
+    if start_residual <= options.newton_first_below or margin > 0:
+        new_hi, new_lo, state, its, ok = polish(hi, lo, options.newton_first_iterations, margin)
         newton_iterations += its
         best_residual = min(best_residual, state.residual)
         if ok:
-            return finish(x_new, state, True)
+            return finish(new_hi, new_lo, state, True)
     fire_tol = options.fire_tolerance
     for _attempt in range(options.fire_retries + 1):
         budget = options.max_fire_iterations - fire_iterations
-        x64, its, status, fire_res, evals = fire(
-            x_long.astype(np.float64), diameters, box_length, fire_tol, budget, options.fire, options.skin
-        )
+        hi, its, status, fire_res, evals = fire(hi, diameters, box_length, fire_tol, budget, options.fire, options.skin)
+        lo = np.zeros_like(hi)
         fire_iterations += its
         pair_evals += evals
-        x_long = x64.astype(LONG)
         if status == 2:
-            pairs = build_pairs(x64, diameters, box_length, 0.0)
-            state = _extended_state(x_long, diameters, box_length, pairs)
-            return finish(x_long, state, False)
+            pairs = build_pairs(hi, diameters, box_length, 0.0)
+            return finish(hi, lo, _state(hi, lo, diameters, box_length, pairs), False)
         best_residual = min(best_residual, fire_res)
         if status == 1:
             break
-        x_new, state, its, ok = newton_polish(
-            x_long, diameters, box_length, options.tolerance, options.max_newton_iterations,
-            options.max_contact_changes, options.skin / 6,
-        )
+        new_hi, new_lo, state, its, ok = polish(hi, lo, options.max_newton_iterations, 0.0)
         newton_iterations += its
         best_residual = min(best_residual, state.residual)
         if ok:
-            return finish(x_new, state, True)
+            return finish(new_hi, new_lo, state, True)
         if not state.stable.any() and status == 0:
-            return finish(x_long, state, False)
+            return finish(hi, lo, state, False)
         fire_tol *= 0.1
     raise MinimizationError(
         f"minimisation did not converge: residual reached {best_residual:.3g} (target"

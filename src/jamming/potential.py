@@ -110,8 +110,12 @@ def harmonic_energy(positions, diameters, box_length, pairs):
 
 
 @njit(cache=True)
-def hessian_blocks(positions, diameters, box_length, pairs):
-    """COO triplets of the paper-convention Hessian (duplicates to be summed)."""
+def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False):
+    """COO triplets of the paper-convention Hessian (duplicates to be summed).
+
+    Only overlapping pairs count, unless ``all_pairs`` (a fixed network in which a pair
+    may also be stretched, as Newton's active set allows).
+    """
     n, d = positions.shape
     n_c = 0
     for q in range(pairs.shape[0]):
@@ -123,7 +127,7 @@ def hessian_blocks(positions, diameters, box_length, pairs):
             dx = positions[j, a] - positions[i, a]
             dx -= box_length * np.floor(dx / box_length + 0.5)
             r2 += dx * dx
-        if r2 < s * s:
+        if all_pairs or r2 < s * s:
             n_c += 1
     size = n_c * 4 * d * d
     rows = np.empty(size, dtype=np.int64)
@@ -141,7 +145,7 @@ def hessian_blocks(positions, diameters, box_length, pairs):
             dx -= box_length * np.floor(dx / box_length + 0.5)
             nvec[a] = dx
             r2 += dx * dx
-        if r2 >= s * s:
+        if r2 >= s * s and not all_pairs:
             continue
         r = np.sqrt(r2)
         for a in range(d):

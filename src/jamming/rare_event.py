@@ -157,11 +157,6 @@ def _ep_fit(A, max_iter=200, damping=0.5, tol=1e-6):
 
 
 @njit(cache=True)
-def _seed(s):
-    np.random.seed(s)
-
-
-@njit(cache=True)
 def _ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max_shrink, moves):
     """One elliptical slice move per particle, in whitened coordinates x.
 
@@ -267,8 +262,17 @@ def _ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, ma
         for j in range(k):
             X[i, j] = X[i, j] * ct + NU[i, j] * st
             HX[i, j] = HX[i, j] * ct + HN[i, j] * st
+        # the bounds of the scale move (a) are found in the same pass over the rows
+        rho_lo = 0.0
+        rho_hi = np.inf
         for c in range(m):
-            BX[i, c] = BX[i, c] * ct + BN[i, c] * st
+            a = BX[i, c] * ct + BN[i, c] * st
+            BX[i, c] = a
+            # b0 / (-a) < rho_hi without a division per row
+            if a < 0.0 and b0[c] < -a * rho_hi:
+                rho_hi = b0[c] / (-a)
+            elif a > 0.0 and b0[c] < 0.0 and -b0[c] > a * rho_lo:
+                rho_lo = -b0[c] / a
         # ESS barely changes scales (its mixing in |x| is very slow), so two scale
         # moves follow, each sampling rho^(k-1) exp(-qq rho^2/2 + gg rho) exactly
         # along a ray: (a) x -> rho x about the EP mean, cut by the polytope;
@@ -284,43 +288,27 @@ def _ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, ma
             xh2 += xj * HX[i, j]
             gxu += gvec[j] * xj
             xm += xj * mt[j]
+        rho_x = 1.0
         if moves & 4:
-            rho_lo = 0.0
-            rho_hi = np.inf
-            for c in range(m):
-                a = BX[i, c]
-                d = b0[c]
-                if a < 0.0:
-                    r_c = d / (-a)
-                    if r_c < rho_hi:
-                        rho_hi = r_c
-                elif a > 0.0 and d < 0.0:
-                    r_c = -d / a
-                    if r_c > rho_lo:
-                        rho_lo = r_c
-            rho = _radial_slice(k, beta * xh2 + cq * xx2, -beta * gxu, rho_lo, rho_hi)
-            if rho != 1.0:
-                for j in range(k):
-                    X[i, j] *= rho
-                    HX[i, j] *= rho
-                for c in range(m):
-                    BX[i, c] *= rho
-                xx2 *= rho * rho
-                xh2 *= rho * rho
-                gxu *= rho
-                xm *= rho
+            rho_x = _radial_slice(k, beta * xh2 + cq * xx2, -beta * gxu, rho_lo, rho_hi)
+            xx2 *= rho_x * rho_x
+            xh2 *= rho_x * rho_x
+            gxu *= rho_x
+            xm *= rho_x
+        rho_z = 1.0
         if moves & 2:
             # z = mu + L x: |z|^2 = mu2 + 2 g.x + x.Hx and z.Sigma^-1 z = |mt + x|^2
             z2 = mu2 + 2.0 * gxu + xh2
             zsz = mt2 + 2.0 * xm + xx2
             zsm = mt2 + xm
-            rho = _radial_slice(k, beta * z2 + cq * zsz, cq * zsm, 0.0, np.inf)
-            if rho != 1.0:
-                for j in range(k):
-                    X[i, j] = rho * X[i, j] + (rho - 1.0) * mt[j]
-                    HX[i, j] = rho * HX[i, j] + (rho - 1.0) * gvec[j]
-                for c in range(m):
-                    BX[i, c] = rho * (b0[c] + BX[i, c]) - b0[c]
+            rho_z = _radial_slice(k, beta * z2 + cq * zsz, cq * zsm, 0.0, np.inf)
+        if rho_x != 1.0 or rho_z != 1.0:
+            # x -> rho_x x, then z -> rho_z z, in one pass
+            for j in range(k):
+                X[i, j] = rho_z * rho_x * X[i, j] + (rho_z - 1.0) * mt[j]
+                HX[i, j] = rho_z * rho_x * HX[i, j] + (rho_z - 1.0) * gvec[j]
+            for c in range(m):
+                BX[i, c] = rho_z * (b0[c] + rho_x * BX[i, c]) - b0[c]
     return sum_t, sum_arc, n_shrink, n_cap, n_round
 
 
@@ -409,7 +397,12 @@ class _Whitened:
     """The cone and both Gaussians in the coordinates x with z = mu + L x."""
 
     def __init__(self, A, mu, sigma):
-        self.L = np.linalg.cholesky(sigma)
+        try:
+            self.L = np.linalg.cholesky(sigma)
+        except np.linalg.LinAlgError:
+            # any square root works (only L L^T = Sigma is used); clip rounding noise
+            vals, vecs = np.linalg.eigh(sigma)
+            self.L = vecs * np.sqrt(np.maximum(vals, 1e-300 + 1e-14 * vals.max()))
         self.mu = mu
         self.B = np.ascontiguousarray(A @ self.L)
         self.Bt = np.ascontiguousarray(self.B.T)
@@ -419,7 +412,7 @@ class _Whitened:
         self.mu2 = float(mu @ mu)
         self.mt = np.linalg.solve(self.L, mu)  # L^-1 mu; note H mt = L^T mu = gvec
         self.mt2 = float(self.mt @ self.mt)
-        self.logdet_l = float(np.sum(np.log(np.diag(self.L))))
+        self.logdet_l = float(np.linalg.slogdet(self.L)[1])
         self.k = A.shape[1]
 
     def log_ratio(self, X, HX, c):
@@ -453,6 +446,9 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
     X = np.ascontiguousarray(X0[idx])
     beta = 0.0
     steps = 0
+    # sum of the weights' squared coefficients of variation (plus the binomial one of
+    # the start): var(log P) of a run if the moves decorrelated fully at every step
+    chi2 = (1.0 - n_in / n) / n_in
     acc_t = acc_arc = 0.0
     shrinks = caps = rounds = n_moved = 0
     unique = []
@@ -495,6 +491,8 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
             break
         logw = delta * u
         log_p += _log_mean_exp(logw)
+        wn = np.exp(logw - np.max(logw))
+        chi2 += float(np.mean(wn * wn) / np.mean(wn) ** 2 - 1.0)
         beta = 1.0 if delta >= 1.0 - beta else beta + delta
         idx = _systematic_resample(logw, rng)
         unique.append(np.unique(idx).size / n)
@@ -504,6 +502,7 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
         diag["betas"].append(beta)
     outside = int(np.sum(np.any(X @ w.Bt + w.b0 < -1e-9, axis=1)))
     diag.update(
+        predicted_sd=math.sqrt(chi2 / n) if n_in > 0 else math.inf,
         mean_abs_angle=acc_t / max(n_moved, 1),
         mean_arc=acc_arc / max(n_moved, 1),
         mean_shrinks=shrinks / max(n_moved, 1),
@@ -525,8 +524,8 @@ def log_cone_probability(
     n_runs=4,
     max_levels=None,
     *,
-    n_moves=5,
-    ess_target=0.5,
+    n_moves=10,
+    ess_target=0.8,
     c_start=1.0,
     min_fraction=0.3,
     max_shrink=200,
@@ -545,6 +544,7 @@ def log_cone_probability(
     max_shrink, ep_max_iter, ep_damping.
     """
     t0 = time.perf_counter()
+    c0 = time.process_time()
     A = _validate(A, n_particles, n_runs, max_levels)
     if not (0.0 < ess_target < 1.0):
         raise ValueError(f"ess_target must be in (0, 1), got {ess_target}")
@@ -557,7 +557,20 @@ def log_cone_probability(
     n_runs = int(n_runs)
     n = int(n_particles)
 
-    margin, _ = _interior_margin(A)
+    if k == 1:
+        # S^0: the cone is a half-line (P = 1/2) if all rows agree in sign, else {0}
+        same = bool(np.all(A[:, 0] > 0) or np.all(A[:, 0] < 0))
+        lp = -math.log(2.0) if same else -math.inf
+        return RareEventResult(
+            log_p=lp,
+            log_p_stderr=0.0,
+            run_log_p=np.full(n_runs, lp),
+            n_levels=np.zeros(n_runs, dtype=int),
+            converged=True,
+            seconds=time.perf_counter() - t0,
+            diagnostics={"m": m, "k": 1, "method": "exact-k1", "empty_interior": not same},
+        )
+    margin, interior = _interior_margin(A)
     diagnostics = {"m": m, "k": k, "interior_margin": margin, "method": "ep-smc"}
     if margin <= 1e-10:
         diagnostics["empty_interior"] = True
@@ -575,8 +588,20 @@ def log_cone_probability(
 
     mu, sigma, ep_info = _ep_fit(A, max_iter=ep_max_iter, damping=ep_damping)
     diagnostics.update(ep_info)
+    slack = A @ mu
+    diagnostics["ep_mean_inside"] = bool(np.all(slack > 0.0)) and bool(np.all(np.isfinite(mu)))
+    if not np.all(np.isfinite(mu)) or not np.all(np.isfinite(sigma)):
+        mu, sigma = np.zeros(k), np.eye(k)
+        diagnostics["ep_failed"] = True
+    if not np.all(A @ mu > 0.0):
+        # the start Gaussian must be centred inside the cone: shift along the LP direction
+        # (q0 is arbitrary for correctness; only the cost depends on it)
+        u = interior / np.linalg.norm(interior)
+        tu = float(np.min(A @ u))
+        lam = (2.0 * max(0.0, -float(np.min(A @ mu))) + 0.1 * tu) / tu
+        mu = mu + lam * u
+        diagnostics["ep_mean_shifted_by"] = lam
     w = _Whitened(A, mu, sigma)
-    diagnostics["ep_mean_inside"] = bool(np.all(w.b0 > 0.0))
 
     run_log_p = np.empty(n_runs)
     n_levels = np.zeros(n_runs, dtype=int)
@@ -594,12 +619,19 @@ def log_cone_probability(
     diagnostics["runs"] = runs
 
     log_p = _log_mean_exp(run_log_p)
+    # the spread of a few runs can be small by chance: the error bar is never below what
+    # the weights alone imply (perfect mixing), sqrt(sum chi^2 / N) per run
+    pred = math.sqrt(np.mean([d["predicted_sd"] ** 2 for d in runs]) / n_runs)
     if np.isfinite(log_p):
         rel = np.exp(run_log_p - log_p)
-        stderr = float(np.std(rel, ddof=1) / math.sqrt(n_runs))
+        spread = float(np.std(rel, ddof=1) / math.sqrt(n_runs))
+        stderr = max(spread, pred)
     else:
-        stderr = math.inf
+        spread = stderr = math.inf
+    diagnostics["stderr_spread"] = spread
+    diagnostics["stderr_weights"] = pred
     diagnostics["std_run_log_p"] = float(np.std(run_log_p, ddof=1))
+    diagnostics["cpu_seconds"] = time.process_time() - c0
     converged = bool(conv.all())
     if not converged:
         diagnostics["warning"] = (

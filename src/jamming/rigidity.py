@@ -41,7 +41,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from jamming.contacts import count_contacts, validate_packing
+from jamming.contacts import count_contacts, minimum_image, validate_packing
 from jamming.io import hdf5_atomic, open_hdf5, write_provenance_attrs
 
 KIND = "rigidity_series"
@@ -343,16 +343,31 @@ def analyze(
 ) -> RigidityResult:
     """Rigidity of one packing: contacts among stable particles, R, counting, SSS basis.
 
+    ``positions`` may be longdouble (the ladder's ``packing_extended``): contacts and
+    rattlers come from their float64 rounding, f* and the normals from the full precision.
+
     ``basis=False`` skips F (cheap counting only), and so does a Delta Z above
     ``max_basis_delta_z`` (the scene's ``rigidity.sss_max_delta_z``). ``method`` is "auto"
     (dense SVD up to DENSE_MAX_COLUMNS columns of R, else sparse), "dense" or "sparse".
     ``seed`` fixes the random block of the sparse route, so a rerun gives the same F bitwise.
     """
+    extended = np.asarray(positions)
+    extended = extended if extended.dtype == np.longdouble else None
     positions, diameters, box_length = validate_packing(positions, diameters, box_length)
     n, d = positions.shape
     contacts, stable, _ = count_contacts(positions, diameters, box_length)
     forces = contact_forces(contacts.distances, contacts.contact_distances)
     normals = contacts.normals if contacts.n_contacts else np.zeros((0, d))
+    if extended is not None and contacts.n_contacts:
+        # Overlaps near jamming are ~P: float64 positions (round-off ~1e-16 L) would put
+        # a relative error ~1e-16 L / P on f*, so f* and n are recomputed from the
+        # minimiser's extended-precision positions on the same contact list.
+        i, j = contacts.pairs[:, 0], contacts.pairs[:, 1]
+        sep = minimum_image(extended[j] - extended[i], np.longdouble(box_length))
+        r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
+        s = contacts.contact_distances.astype(np.longdouble)
+        forces = (2 / s * (1 - r / s)).astype(np.float64)
+        normals = (sep / r[:, None]).astype(np.float64)
     return analyze_network(
         contacts.pairs, normals, stable, forces=forces, basis=basis, method=method,
         max_basis_delta_z=max_basis_delta_z, n_singular=n_singular, tolerances=tolerances,
@@ -605,7 +620,9 @@ def analyze_series(
                 continue
             if name in steps:  # interrupted mid-write
                 del steps[name]
-            positions, diameters, box_length = series.packing(int(k))
+            # The ladder's minimised packing is positions + positions_lo in longdouble.
+            loader = getattr(series, "packing_extended", series.packing)
+            positions, diameters, box_length = loader(int(k))
             start = time.perf_counter()
             result = analyze(
                 positions, diameters, box_length, method=method,

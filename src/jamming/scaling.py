@@ -540,17 +540,30 @@ def fit_path_for(curve_path: str | Path) -> Path:
     return p.with_name(p.stem + "_fit.json")
 
 
+def select_angoricity_fit(doc: Mapping[str, Any], estimator: str, where: Any = "angoricity fit") -> dict:
+    """The fit of ``estimator`` from an angoricity_fit document.
+
+    The angoricity stage writes its main estimator's fit at the top level (with
+    ``main_estimator``); a fit per estimator may also sit under the estimator's name.
+    """
+    nested = doc.get(estimator)
+    if isinstance(nested, Mapping) and "A" in nested:
+        return dict(nested, estimator=estimator)
+    main = doc.get("main_estimator")
+    if "A" in doc and main in (None, estimator):
+        return {k: v for k, v in doc.items() if k not in ("provenance", "jamming_kind")} | {"estimator": estimator}
+    have = [k for k, v in doc.items() if isinstance(v, Mapping) and "A" in v] + ([main] if main and "A" in doc else [])
+    raise ValueError(f"{where}: no fit for estimator {estimator!r} (has {sorted(have)})")
+
+
 def read_angoricity(curve_path: str | Path, fit_path: str | Path | None, estimator: str):
     """(curve DataFrame P, alpha, alpha_err of ``estimator``; its fit dict)."""
     from jamming.io import read_csv, read_json
 
     curve, _ = read_csv(curve_path, "angoricity_curve")
-    doc = read_json(fit_path or fit_path_for(curve_path), "angoricity_fit")
-    fits = doc.get("estimators", doc)
-    if estimator not in fits or not isinstance(fits[estimator], Mapping):
-        names = sorted(k for k, v in fits.items() if isinstance(v, Mapping) and "A" in v)
-        raise ValueError(f"{fit_path or fit_path_for(curve_path)}: no fit for estimator {estimator!r} (has {names})")
-    fit = dict(fits[estimator], estimator=estimator)
+    fit_path = Path(fit_path or fit_path_for(curve_path))
+    doc = read_json(fit_path, "angoricity_fit")
+    fit = select_angoricity_fit(doc, estimator, fit_path)
     curve = curve[curve["estimator"] == estimator].sort_values("P", ignore_index=True)
     if len(curve) < 2:
         raise ValueError(f"{curve_path}: fewer than 2 points of estimator {estimator!r}")

@@ -34,11 +34,13 @@ rule angoricity:
         )
         + f" --fit-P-max {config['angoricity']['fit_P_max']}",
         n_bootstrap=config["angoricity"]["n_bootstrap"],
+        bridge="--bridge-gaps" if config["angoricity"]["bridge_gaps"] else "",
         config_hash=CONFIG_HASH,
     shell:
         "jamming angoricity --inputs {input} --curve {output.curve} --fit {output.fit}"
         " --estimators {params.estimators} --main-estimator {params.main}"
         " --bins {params.bins} {params.fit_range} --n-bootstrap {params.n_bootstrap}"
+        " {params.bridge}"
         " --seed 0 --config-hash {params.config_hash} > {log} 2>&1"
 
 

@@ -130,6 +130,13 @@ properties:
         minimum: 100
         default: 1000
         description: Population size of each rare-event run.
+      exact_time_budget:
+        type: number
+        exclusiveMinimum: 0
+        default: 120
+        description: >-
+          Seconds the exact (hull + triangulation) method may spend on one ladder step
+          before it is refused and 'auto' falls back to the rare-event estimator.
   localpressure:
     type: object
     additionalProperties: false
@@ -187,6 +194,14 @@ properties:
         minimum: 10
         default: 200
         description: Bootstrap replicates over whole series (seeds).
+      bridge_gaps:
+        type: boolean
+        default: false
+        description: >
+          A pair of neighbouring steps whose local pressures do not overlap stops the
+          stage with an error naming both pressures (false), or is bridged by the variance
+          estimator, which needs no overlap, and recorded as such in the curve (step_method)
+          and the fit note (true). Only for ladders too coarse for their clusters (ci).
   scaling:
     type: object
     additionalProperties: false

@@ -29,12 +29,20 @@ def register(subparsers) -> None:
     p.add_argument("--fit-P-min", type=float, default=None, help="low end of the fit range")
     p.add_argument("--fit-P-max", type=float, default=None, help="high end of the fit range")
     p.add_argument("--n-bootstrap", type=int, default=200, help="series-bootstrap replicates")
+    p.add_argument("--bridge-gaps", action="store_true",
+                   help="bridge a pair of steps without overlap with the variance estimator"
+                        " (recorded in the outputs) instead of stopping with an error")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")
     p.add_argument("--config-hash", default=None, help="hash of the workflow config")
     p.set_defaults(func=run)
 
 
 def _finite_or_none(value):
+    """NaN and infinities become null, so the JSON stays strict."""
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -53,15 +61,18 @@ def run(args) -> int:
     d, n, m = dims.pop()
     frame, doc = analyze(series, args.estimators, args.main_estimator, d=d, m=m, bins=args.bins,
                          P_min=args.fit_P_min, P_max=args.fit_P_max,
-                         n_bootstrap=args.n_bootstrap, seed=args.seed)
+                         n_bootstrap=args.n_bootstrap, seed=args.seed,
+                         bridge_gaps=args.bridge_gaps)
     doc["N"] = n
-    doc = {k: _finite_or_none(v) for k, v in doc.items()}
+    doc = _finite_or_none(doc)
     record = io.provenance(args.config_hash, args.seed, stage="angoricity",
                            inputs=[str(p) for p in args.inputs], n_bootstrap=args.n_bootstrap)
     io.write_csv(args.curve, frame, "angoricity_curve", record)
     io.write_json(args.fit, doc, "angoricity_fit", record)
-    err = doc.get("A_err")
+    A, err = doc.get("A"), doc.get("A_err")
+    result = "no fit" if A is None else (
+        f"A={A:.4g}" + (f" +- {err:.2g}" if err is not None else " (no error bar)")
+        + f", P_c={doc['P_c']}, A/(dm)={doc['A_over_dm']:.3g}")
     print(f"angoricity: d={d} N={n} m={m}, {len(series)} series, {doc['main_estimator']}:"
-          f" A={doc['A']:.4g}" + (f" +- {err:.2g}" if err is not None else " (no error bar)")
-          + f", P_c={doc['P_c']}, A/(dm)={doc['A_over_dm']:.3g} -> {args.curve}, {args.fit}")
+          f" {result} {doc.get('note', '')} -> {args.curve}, {args.fit}")
     return 0

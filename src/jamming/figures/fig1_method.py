@@ -130,8 +130,12 @@ def draw_wedge(ax, F, wedge: Wedge):
     ax.scatter(F[:, 0], F[:, 1], s=9, color="black", zorder=3)
     for q in (wedge.zero_low, wedge.zero_high):
         ax.scatter(F[q, 0], F[q, 1], s=30, facecolor="none", edgecolor="#1f77b4", lw=1.0, zorder=4)
+    # label the half of the wedge farther from the points
     mid = 0.5 * (math.radians(a_lo) + math.radians(a_hi))
-    ax.annotate(rf"$\theta = {wedge.theta:.3f}$", (0.55 * ext * math.cos(mid), 0.55 * ext * math.sin(mid)), ha="center", fontsize=8)
+    spots = [0.7 * ext * np.array([math.cos(a), math.sin(a)]) for a in (mid, mid + math.pi)]
+    spot = max(spots, key=lambda p: np.min(np.hypot(F[:, 0] - p[0], F[:, 1] - p[1])))
+    ax.annotate(rf"$\theta = {wedge.theta:.3f}$", spot, ha="center", va="center", fontsize=8,
+                bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5))
     ax.axhline(0, color="0.7", lw=0.4, zorder=0)
     ax.axvline(0, color="0.7", lw=0.4, zorder=0)
     ax.set_xlim(-ext, ext)

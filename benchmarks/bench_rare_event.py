@@ -1,0 +1,116 @@
+"""Benchmark of jamming.rare_event on physics-like force cones and closed-form cones.
+
+Physics-like cones (make_problem_F, as in /work/shared/notes/forcevolume-methods.md):
+a random k-dim subspace of R^n that contains a positive force vector v0, v0 ~ Exp(1)
+("exp", pinched cones) or U(0.5, 1.5) ("unif"); A = normalised rows of F = QR([v0, G]).
+There is no closed form, so accuracy is judged by agreement between a default run and
+a check run with 2x the particles and finer tempering; closed-form cones give the bias.
+
+Writes results/benchmarks/rare_event.csv and results/benchmarks/rare_event.png.
+Usage: python benchmarks/bench_rare_event.py [--quick]
+Set NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 for one-core numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from jamming.rare_event import log_cone_probability
+
+
+def make_problem_F(n, k, rng, model="exp"):
+    v0 = rng.exponential(size=n) if model == "exp" else rng.uniform(0.5, 1.5, size=n)
+    F, _ = np.linalg.qr(np.column_stack([v0, rng.standard_normal((n, k - 1))]))
+    if F[:, 0].sum() < 0:
+        F = -F
+    return F / np.linalg.norm(F, axis=1)[:, None]
+
+
+def weyl_a(m):
+    G = np.eye(m) - 0.5 * (np.eye(m, k=1) + np.eye(m, k=-1))
+    return np.linalg.cholesky(G)
+
+
+def run(name, A, truth, settings, seed, rows):
+    for label, kw in settings:
+        t = time.perf_counter()
+        r = log_cone_probability(A, seed, **kw)
+        rows.append(
+            dict(
+                cone=name,
+                m=A.shape[0],
+                k=A.shape[1],
+                setting=label,
+                n_particles=kw["n_particles"],
+                ess_target=kw.get("ess_target", 0.8),
+                n_moves=kw.get("n_moves", 10),
+                log_p=r.log_p,
+                log_p_stderr=r.log_p_stderr,
+                std_run_log_p=r.diagnostics.get("std_run_log_p", 0.0),
+                truth=truth,
+                error=(r.log_p - truth) if truth is not None else np.nan,
+                levels=float(np.mean(r.n_levels)),
+                converged=r.converged,
+                seconds=time.perf_counter() - t,
+                cpu_seconds=r.diagnostics.get("cpu_seconds", np.nan),
+            )
+        )
+        print(pd.DataFrame(rows[-1:]).to_string(header=len(rows) == 1, index=False), flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes only (about a minute)")
+    ap.add_argument("--out", default="results/benchmarks")
+    args = ap.parse_args()
+    default = ("default", dict(n_particles=500, n_runs=4))
+    check = ("check", dict(n_particles=1000, n_runs=4, ess_target=0.9))
+    rows = []
+    rng = np.random.default_rng(123)
+    if args.quick:
+        cases = [("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200)]
+        closed = [("weyl_A20", weyl_a(20), -math.lgamma(22))]
+    else:
+        cases = [
+            ("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200), ("unif", 20, 200),
+            ("exp", 50, 500), ("unif", 50, 500), ("exp", 101, 1000), ("unif", 101, 1000),
+            ("unif", 101, 3000),
+        ]
+        closed = [
+            ("orthant100", np.eye(100), -100 * math.log(2)),
+            ("weyl_A50", weyl_a(50), -math.lgamma(52)),
+        ]
+    for name, A, truth in closed:
+        run(name, A, truth, [default, check], 1, rows)
+    for model, k, n in cases:
+        A = make_problem_F(n, k, rng, model)
+        run(f"{model}_k{k}_n{n}", A, None, [default, check], 1, rows)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "rare_event.csv", index=False)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for setting, marker in [("default", "o"), ("check", "s")]:
+        d = df[df.setting == setting]
+        ax.scatter(d.seconds, d.log_p_stderr, marker=marker, label=setting)
+        for _, r in d.iterrows():
+            ax.annotate(r.cone, (r.seconds, r.log_p_stderr), fontsize=6)
+    ax.set(xscale="log", yscale="log", xlabel="wall seconds (4 runs)", ylabel="stated SE of ln P")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "rare_event.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,43 @@
+# Force-volume stage: V_f (solid angle of the SSS force cone) of every ladder step with
+# Delta Z <= forcevolume.max_delta_z (SCIENCE.md section 4): exact hull/triangulation
+# where cheap, rare-event estimator beyond. Science in jamming.forcevolume; this rule
+# only calls the CLI.
+
+
+rule forcevolume:
+    input:
+        "results/rigidity/d{d}/N{N}/seed{seed}.h5",
+    output:
+        "results/forcevolume/d{d}/N{N}/seed{seed}.csv",
+    log:
+        "logs/forcevolume/d{d}/N{N}/seed{seed}.log",
+    conda:
+        ENV
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=lambda wildcards: 30 + 2 * config["forcevolume"]["max_delta_z"],
+    params:
+        max_delta_z=config["forcevolume"]["max_delta_z"],
+        method=config["forcevolume"]["method"],
+        exact_max_delta_z=config["forcevolume"]["exact_max_delta_z"],
+        exact_time_budget=config["forcevolume"]["exact_time_budget"],
+        n_runs=config["forcevolume"]["n_runs"],
+        n_particles=config["forcevolume"]["n_particles"],
+        config_hash=CONFIG_HASH,
+    shell:
+        "jamming forcevolume {input} {output}"
+        " --max-delta-z {params.max_delta_z} --method {params.method}"
+        " --exact-max-delta-z {params.exact_max_delta_z}"
+        " --exact-time-budget {params.exact_time_budget}"
+        " --n-runs {params.n_runs} --n-particles {params.n_particles}"
+        " --config-hash {params.config_hash} --seed {wildcards.seed}"
+        " > {log} 2>&1"
+
+
+# Like the rigidity stage: only a target once the upstream rules exist.
+try:
+    rules.rigidity
+    ALL_TARGETS.extend(series_files("forcevolume", "csv"))
+except WorkflowError:
+    pass
