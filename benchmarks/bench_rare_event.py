@@ -69,28 +69,31 @@ def main():
     ap.add_argument("--quick", action="store_true", help="small sizes only (about a minute)")
     ap.add_argument("--out", default="results/benchmarks")
     args = ap.parse_args()
-    default = ("default", dict(n_particles=500, n_runs=4))
-    check = ("check", dict(n_particles=1000, n_runs=4, ess_target=0.9))
+    small = ("N500", dict(n_particles=500, n_runs=4))
+    default = ("N1000", dict(n_particles=1000, n_runs=4))
+    ref = ("N2000-fine", dict(n_particles=2000, n_runs=4, ess_target=0.9))
     rows = []
-    rng = np.random.default_rng(123)
     if args.quick:
+        settings = [small, default]
         cases = [("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200)]
         closed = [("weyl_A20", weyl_a(20), -math.lgamma(22))]
     else:
+        settings = [small, default, ref]
         cases = [
             ("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200), ("unif", 20, 200),
             ("exp", 50, 500), ("unif", 50, 500), ("exp", 101, 1000), ("unif", 101, 1000),
-            ("unif", 101, 3000),
+            ("exp", 101, 3000), ("unif", 101, 3000),
         ]
         closed = [
             ("orthant100", np.eye(100), -100 * math.log(2)),
             ("weyl_A50", weyl_a(50), -math.lgamma(52)),
         ]
     for name, A, truth in closed:
-        run(name, A, truth, [default, check], 1, rows)
+        run(name, A, truth, settings, 1, rows)
     for model, k, n in cases:
-        A = make_problem_F(n, k, rng, model)
-        run(f"{model}_k{k}_n{n}", A, None, [default, check], 1, rows)
+        # one seed per cone, so that each cone can be rebuilt on its own
+        A = make_problem_F(n, k, np.random.default_rng([k, n, model == "exp"]), model)
+        run(f"{model}_k{k}_n{n}", A, None, settings, 1, rows)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
@@ -101,7 +104,7 @@ def main():
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for setting, marker in [("default", "o"), ("check", "s")]:
+    for setting, marker in [("N500", "o"), ("N1000", "s"), ("N2000-fine", "^")]:
         d = df[df.setting == setting]
         ax.scatter(d.seconds, d.log_p_stderr, marker=marker, label=setting)
         for _, r in d.iterrows():

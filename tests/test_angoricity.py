@@ -514,3 +514,40 @@ def test_too_short_a_fit_range_keeps_the_curve_and_says_why():
                          ["logistic"], n_bootstrap=10, P_min=5e-3, P_max=6e-3)
     assert doc["A"] is None and doc["P_c"] is None and "no fit" in doc["note"]
     assert len(frame) == 11 and np.isfinite(frame["alpha"]).all()
+
+
+def test_fast_series_bootstrap_matches_refitting():
+    """The per-series-sum bootstrap (exact for variance, one Newton step for logistic,
+    pooled bins for histogram) against refitting every replicate."""
+    from jamming.angoricity import _pair_arrays, bootstrap_pair
+
+    rng = np.random.default_rng(28)
+    ens = Ensemble(np.array([0, 1]), np.array([1.0, 1.023]),
+                   [[x, y] for x, y in zip(lattice_clusters(rng, 70.0, 10, 300),
+                                           lattice_clusters(rng, 70 / 1.023, 10, 300))])
+    side_i, side_j, both = _pair_arrays(ens, 0)
+    C = rng.multinomial(10, np.full(10, 0.1), size=150)
+    for method in METHODS:
+        fast = bootstrap_pair(side_i, side_j, C, method, 10, {"bins": 10})
+        slow = bootstrap_pair(side_i, side_j, C, method, 10, {"bins": 10}, refit=True)
+        spread = np.std(slow, ddof=1)
+        if method == "variance":
+            np.testing.assert_allclose(fast, slow, rtol=1e-9)
+        elif method == "logistic":
+            # Second-order close: measured median 0.6%, max 7.5% of the spread.
+            assert np.median(np.abs(fast - slow)) < 0.02 * spread
+            assert np.max(np.abs(fast - slow)) < 0.15 * spread
+            assert np.std(fast, ddof=1) == pytest.approx(spread, rel=0.05)
+        else:
+            assert np.std(fast, ddof=1) == pytest.approx(spread, rel=0.15)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_repeated_clusters_equal_counted_weights(method):
+    rng = np.random.default_rng(29)
+    xi, xj = rng.gamma(K, 1 / 70, 300), rng.gamma(K, 1 / 66, 300)
+    ri, rj = rng.integers(1, 5, 300), rng.integers(1, 5, 300)
+    expanded = pair_difference(np.repeat(xi, ri), np.repeat(xj, rj), method)
+    weighted = pair_difference(xi, xj, method, weights_i=ri, weights_j=rj)
+    assert weighted.value == pytest.approx(expanded.value, rel=1e-9)
+    assert weighted.stderr == pytest.approx(expanded.stderr, rel=1e-9)

@@ -75,6 +75,18 @@ def _dry_run_jobs(text: str) -> list[dict]:
     return jobs
 
 
+def _job_stats(text: str) -> dict[str, int]:
+    """The first 'Job stats' table Snakemake prints: rule -> job count, and 'total'."""
+    table = text.split("Job stats:", 1)[1]
+    counts = {}
+    for line in table.splitlines()[3:]:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        counts[parts[0]] = int(parts[1])
+    return counts
+
+
 @pytest.mark.parametrize("scene", SCENES)
 def test_slurm_profile_dry_run(tmp_path, scene):
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
@@ -86,7 +98,7 @@ def test_slurm_profile_dry_run(tmp_path, scene):
     assert run.returncode == 0, _tail(run)
     text = run.stdout + run.stderr
     jobs = _dry_run_jobs(text)
-    assert jobs, f"dry run of {scene} printed no jobs:\n{text[-3000:]}"
+    assert jobs and len(jobs) == _job_stats(text)["total"], f"dry run of {scene}:\n{text[-3000:]}"
     cap = cluster.max_runtime_minutes()
     for job in jobs:
         if job["rule"] == "all":
@@ -354,12 +366,15 @@ def _check_ci_scene(tmp_path: Path, env: dict) -> None:
     remote.mkdir()
     run = _snakemake(local, env, ci, slurm=False)
     assert run.returncode == 0, "local run of configs/ci.yaml failed\n" + _tail(run)
-    run = _snakemake(remote, env, ci, slurm=True)
+    # No retries here: a job of the tiny scene that fails once fails again, and the
+    # count of submissions below must be one per job.
+    run = _snakemake(remote, env, ci, "--retries", "0", slurm=True)
     assert run.returncode == 0, "configs/ci.yaml on SLURM failed\n" + _tail(run)
     text = run.stdout + run.stderr
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", text)
-    n_jobs = len(_dry_run_jobs(text)) - 1  # minus `all`, which runs locally
-    assert submitted and len(submitted) == n_jobs, f"{len(submitted)} SLURM jobs for {n_jobs} jobs\n{text[-3000:]}"
+    stats = _job_stats(text)
+    n_jobs = stats["total"] - stats.get("all", 0)  # `all` has no action: it runs locally
+    assert submitted and len(set(submitted)) == n_jobs, f"{len(submitted)} SLURM jobs for {stats}\n{text[-3000:]}"
     assert (local / "results").is_dir(), "the ci scene produced nothing"
     diffs = _compare_trees(local / "results", remote / "results")
     assert not diffs, "SLURM and local outputs differ:\n" + "\n".join(diffs[:40])

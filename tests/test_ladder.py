@@ -58,7 +58,13 @@ def check_series(path, settings):
             assert np.allclose(ratio, 1.0)
         assert box == pytest.approx(t["box_length"].iloc[0])
     low = t.iloc[0]
-    assert series.attrs["complete"] == (low["delta_z"] == settings.stop_delta_z)
+    assert series.attrs["low_end"] in ("delta_z", "plateau")
+    assert series.attrs["complete"]
+    if series.attrs["low_end"] == "delta_z":
+        assert low["delta_z"] == settings.stop_delta_z
+    else:
+        plateau = t.iloc[: settings.plateau_steps() + 1]
+        assert plateau["n_contacts"].nunique() == 1 and low["delta_z"] > 0
     # phi and Delta Z do not increase much on the way down (small N: Delta Z may jump)
     assert np.all(np.diff(t["phi"]) > 0)
     return series
@@ -77,6 +83,7 @@ def test_small_ladder_meets_every_target(small_run):
     series = check_series(out, settings)
     assert not partial_dir(out).exists()
     assert series.table["delta_z"].iloc[0] == 0  # low end: Delta Z reached 0
+    assert series.attrs["low_end"] == "delta_z"
     assert series.attrs["complete"]
 
 
@@ -161,6 +168,7 @@ def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
         (dict(d=3, N=32, P_start=-1e-2), "P_start"),
         (dict(d=3, N=32, n_per_decade=0), "n_per_decade"),
         (dict(d=3, N=32, P_max=1e-3), "P_start <= P_max"),
+        (dict(d=3, N=32, plateau_decades=0), "plateau_decades"),
     ],
 )
 def test_bad_arguments_refused(kwargs, match):
@@ -198,7 +206,8 @@ def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
     run_ladder(settings, out, log=quiet)
     t = load_series(out).table
     low = t.iloc[0]
-    assert low["delta_z"] == 0
+    assert low["delta_z"] == 0 or load_series(out).attrs["low_end"] == "plateau"
+    assert low["delta_z"] <= 2
     assert phi_range[0] <= low["phi"] <= phi_range[1]
     top = t[t["k"] == 0].iloc[0]
     b = top["delta_z"] / (256 * np.sqrt(top["P"]))

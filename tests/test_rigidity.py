@@ -378,8 +378,16 @@ def test_series_resumes_from_a_partial_file(goodrich_dir, tmp_path, monkeypatch)
     rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=10)
     assert len(calls) == 2  # the first step came from the partial file
     assert len(rg.load_rigidity(out).table) == 3
-    # Other settings do not reuse a partial file.
-    assert rg._series_signature(series)
+    # A partial file made with other settings is not reused.
+    with pytest.raises(KeyboardInterrupt):
+        calls.clear()
+        monkeypatch.setattr(rg, "analyze", failing)
+        rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=10)
+    calls.clear()
+    monkeypatch.setattr(rg, "analyze", lambda *a, **kw: (calls.append(1), real(*a, **kw))[1])
+    rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=3)
+    assert len(calls) == 3
+    assert not rg.load_rigidity(out).table["has_sss"].iloc[-1]
 
 
 def test_loader_refuses_foreign_files(tmp_path):
@@ -390,3 +398,71 @@ def test_loader_refuses_foreign_files(tmp_path):
         rg.load_rigidity(path)
     with pytest.raises(FileFormatError, match="no such file"):
         rg.load_rigidity(tmp_path / "missing.h5")
+
+
+# --------------------------------------------------------------------------- real ladder
+
+
+@pytest.fixture(scope="module")
+def ladder_file(tmp_path_factory):
+    ladder = pytest.importorskip("jamming.ladder")
+    out = tmp_path_factory.mktemp("packings") / "seed0.h5"
+    settings = ladder.LadderSettings(d=3, N=32, seed=0, P_start=1e-2, P_max=3e-2, n_per_decade=5)
+    ladder.run_ladder(settings, out, log=lambda line: None)
+    return out
+
+
+def test_cli_on_a_short_real_ladder(ladder_file, tmp_path):
+    import subprocess
+    import sys
+
+    from jamming.ladder import load_series
+
+    out = tmp_path / "rigidity.h5"
+    run = subprocess.run(
+        [sys.executable, "-m", "jamming.cli", "rigidity", str(ladder_file), str(out),
+         "--sss-max-delta-z", "6", "--config-hash", "cafe", "--seed", "0"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert run.returncode == 0, run.stderr
+    packings = load_series(ladder_file)
+    result = rg.load_rigidity(out)
+    assert result.attrs["provenance_config_hash"] == "cafe" and result.attrs["provenance_seed"] == "0"
+    assert result.attrs["sss_max_delta_z"] == 6 and result.attrs["N"] == 32
+    t, p = result.table, packings.table
+    assert list(t["k"]) == list(p["k"]) and len(t) >= 5
+    # The same contacts and rattlers as the ladder, and every check holds.
+    np.testing.assert_array_equal(t["delta_z"], p["delta_z"])
+    np.testing.assert_array_equal(t["n_stable"], p["n_stable"])
+    np.testing.assert_array_equal(t["n_contacts"], p["n_contacts"])
+    assert (t["flag"] == "").all(), list(t["flag"])
+    assert (t["rank"] == 3 * (t["n_stable"] - 1)).all()
+    # Extended-precision positions: |R^T f*|/|f*| at round-off (the ladder's residual).
+    assert (t["force_balance"] < 1e-11).all()
+    np.testing.assert_array_equal(t["has_sss"], t["delta_z"] <= 6)
+    assert (t["span_error"][t["has_sss"]] < 1e-11).all()
+    assert t["span_error"][~t["has_sss"]].isna().all()
+    for k, dz in zip(t["k"], t["delta_z"]):
+        F = result.sss(k)
+        if dz <= 6:
+            assert F.shape == (result.step(k)["n_contacts"], dz + 1)
+        else:
+            assert F is None
+    bad = subprocess.run(
+        [sys.executable, "-m", "jamming.cli", "rigidity", str(ladder_file), str(tmp_path / "x.h5"),
+         "--sss-max-delta-z", "-1"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert bad.returncode == 2 and "sss-max-delta-z" in bad.stderr
+
+
+def test_extended_positions_give_the_forces_of_the_minimised_packing(ladder_file):
+    from jamming.ladder import load_series
+
+    series = load_series(ladder_file)
+    k = int(series.table["k"].iloc[0])
+    plain = rg.analyze(*series.packing(k))
+    extended = rg.analyze(*series.packing_extended(k))
+    np.testing.assert_array_equal(plain.contacts, extended.contacts)
+    np.testing.assert_allclose(plain.forces, extended.forces, rtol=1e-8)
+    assert extended.checks["force_balance"] <= plain.checks["force_balance"] * 1.5

@@ -43,7 +43,7 @@ This module must not read packings or compute local pressures.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -202,15 +202,20 @@ def _as_weights(weights, n: int, name: str) -> np.ndarray:
     return w
 
 
+def _wsum(w: np.ndarray, x: np.ndarray) -> float:
+    """sum(w * x) without BLAS: a threaded ddot on a busy shared machine was 10x slower."""
+    return float(np.sum(w * x))
+
+
 def _moments(x: np.ndarray, w: np.ndarray):
     """Weighted n, mean, variance, third and fourth central moments."""
     n = w.sum()
-    mean = float(np.dot(w, x) / n)
+    mean = float(_wsum(w, x) / n)
     dev = x - mean
     dev2 = dev * dev
-    m2 = float(np.dot(w, dev2) / n)
-    m3 = float(np.dot(w, dev2 * dev) / n)
-    m4 = float(np.dot(w, dev2 * dev2) / n)
+    m2 = float(_wsum(w, dev2) / n)
+    m3 = float(_wsum(w, dev2 * dev) / n)
+    m4 = float(_wsum(w, dev2 * dev2) / n)
     var = m2 * n / (n - 1) if n > 1 else math.nan
     return n, mean, var, m3, m4
 
@@ -313,8 +318,8 @@ def pair_difference(
 def _standardise(xi, wi, xj, wj):
     x = np.concatenate([xi, xj])
     w = np.concatenate([wi, wj])
-    mu = float(np.dot(w, x) / w.sum())
-    sd = math.sqrt(float(np.dot(w, (x - mu) ** 2) / w.sum()))
+    mu = float(_wsum(w, x) / w.sum())
+    sd = math.sqrt(float(_wsum(w, (x - mu) ** 2) / w.sum()))
     y = np.concatenate([np.zeros(xi.size), np.ones(xj.size)])
     return (x - mu) / sd, y, w, mu, sd
 
@@ -359,10 +364,10 @@ def _histogram_difference(xi, wi, xj, wj, lo, hi, bins, min_count, where):
     ci, cj = ci[use], cj[use]
     ratio = np.log(cj / wj.sum()) - np.log(ci / wi.sum())
     weight = 1.0 / (1.0 / ci + 1.0 / cj)  # inverse Poisson variance of the log-ratio
-    xm = np.dot(weight, centres) / weight.sum()
-    ym = np.dot(weight, ratio) / weight.sum()
-    sxx = float(np.dot(weight, (centres - xm) ** 2))
-    slope = float(np.dot(weight, (centres - xm) * (ratio - ym)) / sxx)
+    xm = _wsum(weight, centres) / weight.sum()
+    ym = _wsum(weight, ratio) / weight.sum()
+    sxx = float(_wsum(weight, (centres - xm) ** 2))
+    slope = float(_wsum(weight, (centres - xm) * (ratio - ym)) / sxx)
     return -slope, 1.0 / math.sqrt(sxx), used
 
 
@@ -377,10 +382,10 @@ def _shape_test(xi, wi, xj, wj) -> dict:
     lz = np.log(np.concatenate([xi, xj]))
     # Orthogonalise ln Pi against [1, Pi]: only the other coefficients change, and the
     # Hessian stays well conditioned although ln Pi and Pi are nearly collinear.
-    base = np.column_stack([np.ones_like(z), z]) * np.sqrt(w)[:, None]
-    coef, *_ = np.linalg.lstsq(base, lz * np.sqrt(w), rcond=None)
-    resid = lz - coef[0] - coef[1] * z
-    scale = math.sqrt(float(np.dot(w, resid**2) / w.sum()))
+    # z has weighted mean 0 and variance 1, so the weighted regression is two means.
+    wn = w / w.sum()
+    resid = lz - _wsum(wn, lz) - _wsum(wn, lz * z) * z
+    scale = math.sqrt(float(_wsum(w, resid**2) / w.sum()))
     if not scale > 0:
         return {}
     X = np.column_stack([np.ones_like(z), z, resid / scale])
@@ -597,7 +602,7 @@ def _boot_variance(side_i, side_j, C, n_s):
     """Exact replicate values of the variance estimator from per-series power sums."""
     stats = []
     for x, w, idx in (side_i, side_j):
-        centre = np.dot(w, x) / w.sum()
+        centre = _wsum(w, x) / w.sum()
         d = x - centre
         sums = C @ _per_series(np.column_stack([w, w * d, w * d * d]), idx, n_s)
         n = sums[:, 0]
@@ -890,7 +895,8 @@ def curve_frame(curve: CurveResult) -> pd.DataFrame:
 def ladder_diagnostics(curves: Mapping[str, CurveResult]) -> dict:
     """Along-the-ladder checks: overlap, shape change, logistic against variance."""
     out = {}
-    any_curve = next(iter(curves.values()))
+    # The pair diagnostics do not depend on the estimator; take them from the main one.
+    any_curve = curves.get("logistic") or next(iter(curves.values()))
     diag = [p.diagnostics for p in any_curve.pairs]
     sep = np.array([g.separation for g in diag])
     z = np.array([g.shape_z for g in diag])

@@ -473,6 +473,8 @@ def _triangulated_log_p(red: ReducedCone, rng, opts: dict, start: float):
     log_err[flat] = -np.inf
     with np.errstate(invalid="ignore"):
         bad = ~flat & (~np.isfinite(log_hi) | ~np.isfinite(log_err) | (log_err - log_hi > math.log(opts["piece_rtol"])))
+    if opts["force_botev_pieces"]:  # validation mode: Botev on every piece
+        bad = ~flat
     good = ~flat & ~bad
     log_ref = special.logsumexp(log_hi[good]) if good.any() else special.logsumexp(log_cap[~flat])
     # Pieces whose bound is e^-50 below the total cannot matter; count their bound as error.
@@ -607,6 +609,7 @@ _EXACT_DEFAULTS = {
     "max_simplices": 1_000_000,
     "max_botev_pieces": 2000,
     "piece_rtol": 1e-6,
+    "force_botev_pieces": False,
     "orthant_samples": 20_000,
     "time_budget": 300.0,
     "memory_budget_mb": 8000,
@@ -675,8 +678,12 @@ def solid_angle(
     """Area on S^(k-1) of {x in R^k : C x >= 0}, for any (m, k) matrix C.
 
     options (all optional):
-      exact: max_dim, max_ray_bound, max_rays, max_simplices, max_botev_pieces,
-        piece_rtol, orthant_samples, time_budget (seconds, checked between phases);
+      exact: max_dim (10), max_ray_bound (1e9, McMullen bound on the rays), max_rays
+        (2e5), max_simplices (1e6), max_botev_pieces (2000), piece_rtol (1e-6: pieces
+        where cubature degrees 7 and 5 differ more go to Botev), force_botev_pieces
+        (False), orthant_samples (20000), time_budget (300 s: Qhull runs in a child
+        process killed at the budget), memory_budget_mb (8000, for that child),
+        inprocess_max_points (400: smaller hulls run in-process);
       montecarlo: n_samples (default 1e6), min_hits (default 20);
       rare_event: n_particles, n_runs, and any keyword of
         ``jamming.rare_event.log_cone_probability``;
@@ -722,7 +729,10 @@ def solid_angle(
     if cone.rank == 1:
         signs = np.sign(cone.rows[:, 0])
         if np.all(signs == signs[0]):
-            return _result(math.log(0.5), 0.0, k, "closed_form", start, True, {**diag, "route": "half_space"})
+            res = _result(math.log(0.5), 0.0, k, "closed_form", start, True, {**diag, "route": "half_space"})
+            if k == 1:  # Delta Z = 0: one point of S^0, exactly 1 (not 2 * 0.5 in floating point)
+                res = SolidAngleResult(1.0, 0.0, 0.0, 0.0, res.method, res.seconds, True, res.diagnostics)
+            return res
         return _result(-np.inf, 0.0, k, "closed_form", start, True, {**diag, "route": "empty", "empty_interior": True})
 
     red = reduce_cone(cone, reduce=do_reduce or method in ("exact", "auto"))

@@ -69,6 +69,7 @@ class LadderSettings:
     max_adjustments: int = 30
     max_fire_iterations: int = 2_000_000
     stop_delta_z: int = 0
+    plateau_decades: float = 2.0
     convention: str = "paper"
 
     def __post_init__(self):
@@ -90,6 +91,8 @@ class LadderSettings:
             raise ValueError(f"n_per_decade={self.n_per_decade!r} must be an integer >= 1")
         if self.max_adjustments < 1 or self.max_fire_iterations < 1:
             raise ValueError("max_adjustments and max_fire_iterations must be >= 1")
+        if not (isinstance(self.plateau_decades, (int, float)) and self.plateau_decades > 0):
+            raise ValueError(f"plateau_decades={self.plateau_decades!r} must be a positive number")
         if self.convention != "paper":
             raise ValueError(f"convention={self.convention!r}: the ladder targets the paper's P only")
         box = base_box_length(self.d, self.N)
@@ -98,6 +101,9 @@ class LadderSettings:
 
     def pressure(self, k: int) -> float:
         return self.P_start * 10.0 ** (k / self.n_per_decade)
+
+    def plateau_steps(self) -> int:
+        return max(2, int(math.ceil(self.plateau_decades * self.n_per_decade)))
 
     def k_max(self) -> int:
         return int(math.floor(self.n_per_decade * math.log10(self.P_max / self.P_start) + 1e-9))
@@ -360,39 +366,53 @@ def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | Non
 
     if 0 not in steps:
         done(initial_step(settings))
-    # Down: until Delta Z reaches stop_delta_z or the next target is below P_floor.
+    # Down: until Delta Z reaches stop_delta_z, or the contact network has not changed
+    # over plateau_decades of pressure (on a fixed network the forces only scale with P,
+    # so Delta Z stays where it is as P -> 0; seen at N = 256 in 2D with Delta Z = 1 from
+    # P = 1e-5 to 1e-8), or the next target is below P_floor.
     k = 0
-    reached_low = False
+    low_end = ""
     while True:
         if steps[k]["delta_z"] <= settings.stop_delta_z:
-            reached_low = True
+            low_end = "delta_z"
+            break
+        run = [steps.get(k + i) for i in range(settings.plateau_steps() + 1)]
+        if all(r is not None for r in run) and len({(r["n_contacts"], r["n_stable"]) for r in run}) == 1:
+            low_end = "plateau"
+            log(
+                f"low end: contact network unchanged over {settings.plateau_decades:g} decades of P"
+                f" down to P={steps[k]['P']:.3g} with Delta Z={steps[k]['delta_z']}"
+            )
             break
         if settings.pressure(k - 1) < settings.P_floor:
             warnings.warn(
                 f"{_describe(settings, settings.pressure(k - 1))}: below P_floor={settings.P_floor:g}"
                 f" with Delta Z={steps[k]['delta_z']} still > {settings.stop_delta_z}; low end not reached"
             )
+            low_end = "floor"
             break
         if k - 1 not in steps:
             done(next_step(settings, steps[k], steps.get(k + 1) if k < 0 else None, k - 1))
         k -= 1
+    reached_low = low_end in ("delta_z", "plateau")
     # Up: k = 1 .. k_max.
     for k in range(1, settings.k_max() + 1):
         if k not in steps:
             done(next_step(settings, steps[k - 1], steps.get(k - 2) if k >= 2 else None, k))
     keep = sorted(kk for kk in steps if kk <= settings.k_max() and kk >= min(steps))
-    _write_series(settings, out, [steps[kk] for kk in keep], record, complete=reached_low)
+    _write_series(settings, out, [steps[kk] for kk in keep], record, complete=reached_low, low_end=low_end)
     shutil.rmtree(folder)
     return out
 
 
-def _write_series(settings, out: Path, steps: list[dict], record, complete: bool) -> None:
+def _write_series(settings, out: Path, steps: list[dict], record, complete: bool, low_end: str) -> None:
     table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
     with hdf5_atomic(out, KIND, record) as f:
         for key in ("d", "N", "seed", "P_start", "n_per_decade", "convention", "P_max", "P_floor",
-                    "P_tolerance", "residual_tolerance", "stop_delta_z"):
+                    "P_tolerance", "residual_tolerance", "stop_delta_z", "plateau_decades"):
             f.attrs[key] = getattr(settings, key)
         f.attrs["complete"] = bool(complete)
+        f.attrs["low_end"] = low_end
         group = f.create_group("steps")
         for row, step in enumerate(steps):
             _write_step_group(group.create_group(_step_name(step["k"])), step)

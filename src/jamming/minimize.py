@@ -1,9 +1,11 @@
 """Energy minimisation of a soft-sphere packing: FIRE 2.0, then Newton polish.
 
 FIRE 2.0 (Guenole et al., Comput. Mater. Sci. 175, 109584 (2020); LAMMPS defaults:
-delay 20, dt growth 1.1, shrink 0.5, alpha0 0.25, alpha shrink 0.99, dt_max = 10 dt_0,
-dt_min = 0.02 dt_0, half step back on P = F.v <= 0, semi-implicit Euler, max step
-dmax) runs in one Numba kernel, Verlet list rebuilt inside, to a loose relative
+delay 20, dt growth 1.1, shrink 0.5, alpha0 0.25, alpha shrink 0.99, dt_min = 0.02 dt_0,
+half step back on P = F.v <= 0, semi-implicit Euler, max step dmax; but dt_max = 3 dt_0,
+not 10: with dt_0 = 0.1 diameters (sqrt(3/d) in d > 3) a 10x dt_max exceeds the
+stability limit of the stiffest contacts, and near jamming that made FIRE 10-30x slower
+in our measurements) runs in one Numba kernel, Verlet list rebuilt inside, to a loose relative
 residual. Newton polish then solves H dx = F on the sparse Hessian of the current
 contact network (one stable particle pinned, so the d global translations are gone),
 re-finds contacts after every step, and stops when
@@ -55,7 +57,7 @@ class FireParameters:
     """FIRE 2.0 settings; times in units of the smallest diameter (mass 1, eps 1)."""
 
     dt0: float = 0.1
-    dt_max_factor: float = 10.0
+    dt_max_factor: float = 3.0  # LAMMPS uses 10; above ~3 the steps pass the stability limit
     dt_min_factor: float = 0.02
     dmax: float = 0.1
     n_delay: int = 20
@@ -205,7 +207,8 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
     x = np.array(positions, dtype=np.float64, order="C", copy=True)
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
     dmin = float(diameters.min())
-    dt0 = params.dt0 * dmin
+    # highest frequency ~ sqrt(k z), z ~ 2d: keep dt_max below the stability limit
+    dt0 = params.dt0 * dmin * min(1.0, (3.0 / x.shape[1]) ** 0.5)
     n = x.shape[0]
     it, status, residual, energy, pair_evals = fire_kernel(
         x, diameters, float(box_length), skin * dmin, float(tolerance), int(max_iterations),
@@ -259,6 +262,7 @@ class _State:
     norm: float  # 2-norm of all net forces (line-search merit)
     energy: float
     virial: float
+    tension_max: float = 0.0  # largest |f|/r in the network
 
 
 def _state(hi, lo, diameters, box_length, candidates, active=None) -> _State:
@@ -277,23 +281,25 @@ def _state(hi, lo, diameters, box_length, candidates, active=None) -> _State:
     np.add.at(forces, network[:, 1], fv)
     np.add.at(forces, network[:, 0], -fv)
     contacts = candidates[touching]
-    stable = stable_mask(n, d, contacts)
-    among = stable[contacts[:, 0]] & stable[contacts[:, 1]]
-    f_true = 2 * (1 - r[touching] / s[touching]) / s[touching]
+    # Stability and residual refer to the network the forces come from (for the true
+    # state, active=None, that is the set of overlapping pairs).
+    stable = stable_mask(n, d, network)
+    among = stable[network[:, 0]] & stable[network[:, 1]]
     if among.any():
         net = np.sqrt(np.einsum("ij,ij->i", forces[stable], forces[stable]))
-        residual = float(net.max()) / float(np.mean(f_true[among]))
+        residual = float(net.max()) / float(np.mean(np.abs(f[among])))
     else:
         residual = np.inf
     norm = float(np.sqrt(np.sum(forces * forces)))
     return _State(
-        forces, network, use, contacts, stable, contacts[among].tobytes(), residual, norm,
+        forces, network, use, contacts, stable, network[among].tobytes(), residual, norm,
         float(np.sum(overlap * overlap)), float(np.sum(f * r[use])),
+        float(np.max(np.abs(f) / r[use])) if len(f) else 0.0,
     )
 
 
-def _newton_step(hi, diameters, box_length, state: _State) -> np.ndarray:
-    """Solve H dx = F on the network of ``state``, one stable particle pinned."""
+def _factor(hi, diameters, box_length, state: _State):
+    """Sparse LU of the Hessian of the network of ``state``, one stable particle pinned."""
     n, d = hi.shape
     rows, cols, vals = hessian_blocks(hi, diameters, float(box_length), state.pairs, True)
     hess = sp.csr_matrix((vals, (rows, cols)), shape=(n * d, n * d))
@@ -309,13 +315,25 @@ def _newton_step(hi, diameters, box_length, state: _State) -> np.ndarray:
     # pulls their Newton step towards "leave the contact" instead of off to infinity.
     rattler = np.repeat(~stable[particles], d)
     if rattler.any():
-        mu = 1e-3 * 2.0 / float(diameters.max()) ** 2
+        # enough to outweigh the rattler's own (negative) tangential stiffness -f/r
+        mu = min(2e-3 / float(diameters.max()) ** 2, 2.0 * d * state.tension_max)
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
+    lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options=dict(SymmetricMode=True))
+    return lu, dofs
+
+
+def _solve(factor, state: _State, shape) -> np.ndarray:
+    lu, dofs = factor
     rhs = state.forces.reshape(-1)[dofs].astype(np.float64)
-    solution = spla.splu(a, permc_spec="MMD_AT_PLUS_A").solve(rhs)
-    dx = np.zeros(n * d)
-    dx[dofs] = solution
-    return dx.reshape(n, d)
+    dx = np.zeros(shape[0] * shape[1])
+    dx[dofs] = lu.solve(rhs)
+    return dx.reshape(shape)
+
+
+def _newton_step(hi, diameters, box_length, state: _State) -> np.ndarray:
+    """Solve H dx = F on the network of ``state``, one stable particle pinned."""
+    return _solve(_factor(hi, diameters, box_length, state), state, hi.shape)
 
 
 def newton_polish(hi, lo, diameters, box_length, tolerance: float, max_iterations: int,
@@ -346,14 +364,24 @@ def newton_polish(hi, lo, diameters, box_length, tolerance: float, max_iteration
     network = evaluate(hi, lo, candidates, margin) if margin > 0 else true
     changes = 0
     iterations = 0
+    factor, factor_key, last_ratio = None, None, 1.0
     while True:
         if true.residual <= tolerance:
             return hi, lo, true, iterations, True
         if iterations >= max_iterations or not network.stable.any():
             return hi, lo, true, iterations, False
-        try:
-            dx = _newton_step(hi, diameters, box_length, network)
-        except (RuntimeError, ValueError):  # singular factor
+        # Reuse the last factorisation while the network is the same and the previous
+        # step converged fast (chord Newton): a solve costs far less than a factorisation.
+        key = network.pairs.tobytes()
+        reused = not (factor is None or factor_key != key or last_ratio > 0.05)
+        if not reused:
+            try:
+                factor = _factor(hi, diameters, box_length, network)
+            except (RuntimeError, ValueError):  # singular factor
+                return hi, lo, true, iterations, False
+            factor_key = key
+        dx = _solve(factor, network, hi.shape)
+        if not np.all(np.isfinite(dx)):
             return hi, lo, true, iterations, False
         iterations += 1
         t = 1.0
@@ -364,11 +392,16 @@ def newton_polish(hi, lo, diameters, box_length, tolerance: float, max_iteration
             if trial_network.norm < network.norm:
                 break
             t *= 0.5
+            factor_key = None  # a damped step: refactorise next time
         else:
+            if reused:  # the stale Jacobian was not good enough: refactorise and retry
+                factor_key = None
+                continue
             return hi, lo, true, iterations, False
         if max_displacement_sq(new_hi, reference) > 0.25 * skin * skin:
             candidates = build_pairs(new_hi, diameters, float(box_length), skin)
             reference = new_hi.copy()
+        last_ratio = trial_network.norm / network.norm if network.norm > 0 else 0.0
         hi, lo = new_hi, new_lo
         new_true = _state(hi, lo, diameters, box_length, candidates)
         if new_true.stable_key != network.stable_key:
@@ -432,7 +465,8 @@ def minimize(positions, diameters, box_length, options: MinimizeOptions = Minimi
     lo = np.zeros_like(hi) if positions_lo is None else np.array(positions_lo, dtype=np.float64)
     margin = 0.0
     if previous_diameters is not None:
-        margin = 2.0 * float(np.max(np.abs(diameters / np.asarray(previous_diameters) - 1.0)))
+        # pairs in contact at the previous diameters: r < s_prev = s (D_prev / D)
+        margin = max(0.0, float(np.max(np.asarray(previous_diameters) / diameters)) - 1.0)
     fire_iterations = newton_iterations = pair_evals = 0
     best_residual = np.inf
 

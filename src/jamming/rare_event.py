@@ -441,14 +441,14 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
     diag = {"c": c, "q0_fraction": n_in / n, "betas": [0.0]}
     if n_in == 0:
         diag["stop"] = "no initial sample inside the cone"
-        return log_p, 0, False, diag
+        return log_p, 0, False, diag, X0
     idx = rng.choice(np.flatnonzero(inside), size=n, replace=True)
     X = np.ascontiguousarray(X0[idx])
     beta = 0.0
     steps = 0
     # sum of the weights' squared coefficients of variation (plus the binomial one of
-    # the start): var(log P) of a run if the moves decorrelated fully at every step
-    chi2 = (1.0 - n_in / n) / n_in
+    # the start); chi2 / n is var(log P) of a run if the moves decorrelated fully
+    chi2 = (1.0 - n_in / n) / (n_in / n)
     acc_t = acc_arc = 0.0
     shrinks = caps = rounds = n_moved = 0
     unique = []
@@ -511,7 +511,7 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
         min_unique_fraction=min(unique) if unique else 1.0,
         final_outside=outside,
     )
-    return log_p, steps, converged, diag
+    return log_p, steps, converged, diag, X
 
 
 # ------------------------------------------------------------------------- public
@@ -609,7 +609,7 @@ def log_cone_probability(
     runs = []
     for r, child in enumerate(rng.spawn(n_runs)):
         tr = time.perf_counter()
-        lp, steps, ok, d = _smc_run(
+        lp, steps, ok, d, _ = _smc_run(
             w, child, n, int(n_moves), ess_target, int(max_levels), c_start, min_fraction, max_shrink,
             1 | (6 if radial else 0),
         )

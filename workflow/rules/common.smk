@@ -3,6 +3,7 @@
 # that each stage's .smk extends.
 
 import os
+import sys
 
 from jamming.config import ConfigError, validate_scene
 from jamming.io import config_hash
@@ -21,6 +22,13 @@ ENV = "../../envs/jamming.yaml"
 
 # Numba's on-disk cache can race between parallel jobs; give each run its own.
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.abspath(".snakemake/numba_cache"))
+# The `jamming` command of the environment snakemake runs in, also when that
+# environment was not activated (a conda env of --sdm conda still comes first).
+os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
+# One BLAS/OpenMP thread per job unless a rule asks for more: jobs already run in
+# parallel, and oversubscribed BLAS threads made small solves ten times slower here.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 # Final targets; each stage's .smk appends what `rule all` must produce.
 ALL_TARGETS = []

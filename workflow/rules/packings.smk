@@ -4,12 +4,6 @@
 # step into <output>.partial/ and a rerun resumes from there.
 
 
-def _packing_runtime(wildcards):
-    # minutes; measured ~0.1-1 s per step at N = 256 (d = 2, 3), roughly linear in N d
-    n, d = int(wildcards.N), int(wildcards.d)
-    return 10 + n * d * config["packing"]["n_per_decade"] // 2000
-
-
 rule packings:
     output:
         "results/packings/d{d}/N{N}/seed{seed}.h5",
@@ -20,7 +14,12 @@ rule packings:
     threads: 1
     resources:
         mem_mb=lambda wildcards: 500 + int(wildcards.N) * int(wildcards.d) // 20,
-        runtime=_packing_runtime,
+        # minutes; ~0.1-1 s per step at N = 256 (d = 2, 3) on one core, ~linear in N d
+        runtime=lambda wildcards: 10
+        + int(wildcards.N)
+        * int(wildcards.d)
+        * config["packing"]["n_per_decade"]
+        // 2000,
     params:
         P_start=config["packing"]["P_start"],
         P_max=config["packing"]["P_max"],
@@ -30,6 +29,7 @@ rule packings:
         residual_tolerance=config["packing"]["residual_tolerance"],
         max_adjustments=config["packing"]["max_adjustments"],
         max_fire_iterations=config["packing"]["max_fire_iterations"],
+        plateau_decades=config["packing"]["plateau_decades"],
         config_hash=CONFIG_HASH,
     shell:
         "NUMBA_NUM_THREADS={threads} jamming ladder --d {wildcards.d} --N {wildcards.N}"
@@ -39,6 +39,7 @@ rule packings:
         " --residual-tolerance {params.residual_tolerance}"
         " --max-adjustments {params.max_adjustments}"
         " --max-fire-iterations {params.max_fire_iterations}"
+        " --plateau-decades {params.plateau_decades}"
         " --config-hash {params.config_hash} > {log} 2>&1"
 
 

@@ -1,20 +1,30 @@
 # The Snakemake report: `snakemake --report results/report.html` after a run collects
 # every output marked report(...) (figures, summary table) with its caption, under the
 # front page workflow/report/workflow.rst. The work-precision charts of the forcevolume
-# and angoricity stages are found by file name: when a rule of theirs outputs
-# results/figures/work_precision_<stage>.png without report(...), a copy made here is.
+# and angoricity stages are found by file name (results/figures/work_precision_<stage>.png)
+# and copied into results/report/ so that the report holds them.
 
 
 report: "../report/workflow.rst"
 
 
-# A stage whose rule makes the chart without report(...) gets it copied into the report.
+# The charts come from benchmarks/bench_<stage>.py (already on disk) or from a rule of
+# that stage; one that is not already marked report(...) by its own rule is copied in.
 WORK_PRECISION = [
     stage
     for stage in ("forcevolume", "angoricity")
-    for r in workflow.rules
-    if r.is_producer(f"results/figures/work_precision_{stage}.png")
-    and not any(o.flags.get("report") for o in r.output)
+    if not any(
+        r.is_producer(f"results/figures/work_precision_{stage}.png")
+        and any(o.flags.get("report") for o in r.output)
+        for r in workflow.rules
+    )
+    and (
+        os.path.exists(f"results/figures/work_precision_{stage}.png")
+        or any(
+            r.is_producer(f"results/figures/work_precision_{stage}.png")
+            for r in workflow.rules
+        )
+    )
 ]
 
 

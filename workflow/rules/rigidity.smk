@@ -20,16 +20,11 @@ rule rigidity:
         sss_max_delta_z=config["rigidity"]["sss_max_delta_z"],
         config_hash=CONFIG_HASH,
     shell:
-        "jamming rigidity {input} {output}"
+        "OMP_NUM_THREADS={threads} OPENBLAS_NUM_THREADS={threads}"
+        " jamming rigidity {input} {output}"
         " --sss-max-delta-z {params.sss_max_delta_z}"
         " --config-hash {params.config_hash} --seed {wildcards.seed}"
         " > {log} 2>&1"
 
 
-# Until the packings stage's rule is included (before this file), its outputs cannot be
-# made and a dry run of `all` would fail; the lead removes this guard when both are in.
-try:
-    rules.packings
-    ALL_TARGETS.extend(series_files("rigidity", "h5"))
-except WorkflowError:
-    pass
+ALL_TARGETS.extend(series_files("rigidity", "h5"))

@@ -73,6 +73,14 @@ properties:
         minimum: 1
         default: 30
         description: Secant density adjustments allowed per ladder step.
+      plateau_decades:
+        type: number
+        exclusiveMinimum: 0
+        default: 2.0
+        description: >
+          The low end is where Delta Z reaches 0, or where the contact network has not
+          changed over this many decades of pressure (forces then only scale with P and
+          Delta Z stays put as P -> 0).
       max_fire_iterations:
         type: integer
         minimum: 1

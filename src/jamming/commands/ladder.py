@@ -31,6 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--max-adjustments", type=int, default=30)
     p.add_argument("--max-fire-iterations", type=int, default=2_000_000)
     p.add_argument("--stop-delta-z", type=int, default=0, help="low end: stop once Delta Z <= this")
+    p.add_argument("--plateau-decades", type=float, default=2.0,
+                   help="low end also when the contact network is unchanged over this many decades")
     p.add_argument("--config-hash", default=None, help="hash of the scene config (provenance)")
     p.set_defaults(func=run)
 
@@ -41,6 +43,7 @@ def run(args) -> int:
         P_floor=args.P_floor, n_per_decade=args.n_per_decade, P_tolerance=args.P_tolerance,
         residual_tolerance=args.residual_tolerance, max_adjustments=args.max_adjustments,
         max_fire_iterations=args.max_fire_iterations, stop_delta_z=args.stop_delta_z,
+        plateau_decades=args.plateau_decades,
     )
     try:
         run_ladder(settings, args.out, config_hash=args.config_hash, log=lambda s: print(s, flush=True))

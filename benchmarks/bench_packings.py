@@ -1,0 +1,251 @@
+"""Benchmark of the packing engine: FIRE iteration cost, pair interactions per second
+against a simple roofline, ladder-step cost, FIRE + Newton against FIRE alone, and the
+peak memory of one N = 4096, d = 5 minimisation.
+
+    python benchmarks/bench_packings.py [--quick] [--out results/benchmarks/packings.csv]
+
+Writes ``packings.csv`` (kind ``benchmark``; one row per measurement: ``case, d, N,
+metric, value, unit, repeats``) and a chart ``packings.png`` beside it. Timings are
+medians of several repeats; ratios are against baselines measured in the same run.
+Set NUMBA_NUM_THREADS=1 (the kernels are serial anyway).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from jamming.io import provenance, write_csv
+from jamming.ladder import LadderSettings, base_box_length, base_diameters, initial_step, next_step
+from jamming.minimize import MinimizeOptions, fire, minimize
+from jamming.neighbors import build_pairs
+from jamming.potential import harmonic_forces
+
+ROWS: list[dict] = []
+
+
+def record(case, d, n, metric, value, unit, repeats=1):
+    ROWS.append(dict(case=case, d=d, N=n, metric=metric, value=float(value), unit=unit, repeats=repeats))
+    print(f"{case:>14s} d={d} N={n:5d} {metric:>28s} = {value:.4g} {unit}", flush=True)
+
+
+def start(d, n, seed=0, above=1.03):
+    rng = np.random.default_rng(seed)
+    L = base_box_length(d, n)
+    D = base_diameters(d, n) * above ** (1.0 / d)
+    return rng.uniform(0, L, (n, d)), D, L
+
+
+def bench_fire_iterations(d, n, iterations, repeats):
+    """Per-iteration cost of FIRE (Verlet list rebuilt inside) and of one force call."""
+    x, D, L = start(d, n)
+    fire(x, D, L, 1e-30, 10)  # compile
+    times = []
+    evals = 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, its, _, _, evals = fire(x, D, L, 1e-30, iterations)
+        times.append((time.perf_counter() - t0) / its)
+    per_it = float(np.median(times))
+    pairs = build_pairs(x, D, L, 0.3 * D.min())
+    forces = np.empty_like(x)
+    harmonic_forces(x, D, L, pairs, forces)
+    t = []
+    for _ in range(max(repeats, 5)):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            harmonic_forces(x, D, L, pairs, forces)
+        t.append((time.perf_counter() - t0) / 20)
+    per_force = float(np.median(t))
+    record("fire", d, n, "seconds_per_iteration", per_it, "s", repeats)
+    record("fire", d, n, "pairs_in_list", len(pairs), "pairs")
+    record("forces", d, n, "pair_interactions_per_s", len(pairs) / per_force, "1/s", repeats)
+    return per_it, len(pairs) / per_force
+
+
+def bench_ladder_steps(d, n, n_steps, repeats, n_per_decade=20):
+    """Cost of ladder steps down from a packing at P = 1e-2 (20 steps per decade)."""
+    settings = LadderSettings(d=d, N=n, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=n_per_decade)
+    t0 = time.perf_counter()
+    step0 = initial_step(settings)
+    record("ladder", d, n, "seconds_initial_step", time.perf_counter() - t0, "s")
+    secs, fires, newtons = [], [], []
+    for _ in range(repeats):
+        prev, before = step0, None
+        for k in range(-1, -n_steps - 1, -1):
+            step = next_step(settings, prev, before, k)
+            secs.append(step["seconds"])
+            fires.append(step["fire_iterations"])
+            newtons.append(step["newton_iterations"])
+            prev, before = step, prev
+    record("ladder", d, n, "seconds_per_step", np.median(secs), "s", len(secs))
+    record("ladder", d, n, "fire_iterations_per_step", np.median(fires), "iterations", len(secs))
+    record("ladder", d, n, "newton_iterations_per_step", np.median(newtons), "iterations", len(secs))
+    return step0
+
+
+def bench_newton_vs_fire(d, n, repeats, fire_budget):
+    """Same start (FIRE to 1e-4 from random), to 1e-10: FIRE + Newton against FIRE alone."""
+    x, D, L = start(d, n, seed=1)
+    x, _, _, _, _ = fire(x, D, L, 1e-4, 10**6)
+    t_newton, t_fire, res_fire = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = minimize(x, D, L, MinimizeOptions(tolerance=1e-10, newton_first_below=10.0))
+        t_newton.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        _, its, status, res, _ = fire(x, D, L, 1e-10, fire_budget)
+        t_fire.append(time.perf_counter() - t0)
+        res_fire.append(res)
+    record("polish", d, n, "seconds_fire_plus_newton", np.median(t_newton), "s", repeats)
+    record("polish", d, n, "seconds_fire_alone", np.median(t_fire), "s", repeats)
+    record("polish", d, n, "residual_fire_alone", np.max(res_fire), "1", repeats)
+    record("polish", d, n, "iterations_fire_alone", its, "iterations", repeats)
+    record("polish", d, n, "fire_alone_reached_1e-10", float(status == 0), "bool", repeats)
+    record("polish", d, n, "residual_fire_plus_newton", r.residual, "1", repeats)
+    record("polish", d, n, "speedup_newton_over_fire", np.median(t_fire) / np.median(t_newton), "x", repeats)
+
+
+def roofline():
+    """A simple roofline for the pair kernel on this CPU (one core).
+
+    Compute: the pair loop is scalar (no SIMD across pairs: gathers and a branch), so
+    its ceiling is ~2 flop/cycle (one FMA port busy, no vector lanes) x clock. Flops
+    per pair ~ 4 d (sub, floor, fma, square per component) + 10 (sqrt, divisions,
+    force). Memory: 2 d doubles + 2 ints per pair if nothing is cached; for N <= 4096
+    positions stay in L2, so the compute ceiling binds.
+    """
+    clock_ghz = None
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("cpu MHz"):
+                clock_ghz = float(line.split(":")[1]) / 1000
+                break
+    except OSError:
+        pass
+    clock_ghz = clock_ghz or 2.5
+    # measured streaming bandwidth (one core), for the memory side of the roofline
+    a = np.ones(2**24)
+    t = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        b = a.copy()
+        t.append(time.perf_counter() - t0)
+    bandwidth = 2 * a.nbytes / np.median(t)
+    del b
+    return clock_ghz, bandwidth
+
+
+def pair_ceiling(d, clock_ghz, bandwidth):
+    flops = 4 * d + 10
+    compute = 2 * clock_ghz * 1e9 / flops
+    memory = bandwidth / (2 * d * 8 + 16)
+    return min(compute, memory), compute, memory
+
+
+def peak_memory_child(d, n):
+    """Run in a subprocess: one full minimisation, report max RSS (MiB) as JSON."""
+    x, D, L = start(d, n, seed=3)
+    t0 = time.perf_counter()
+    r = minimize(x, D, L, MinimizeOptions(tolerance=1e-10))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps(dict(rss_mib=rss, seconds=time.perf_counter() - t0, residual=r.residual,
+                          fire=r.fire_iterations, newton=r.newton_iterations)))
+
+
+def bench_peak_memory(d, n, timeout):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    cmd = [sys.executable, __file__, "--memory-child", str(d), str(n)]
+    try:
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        print(f"peak memory d={d} N={n}: timed out after {timeout} s", flush=True)
+        return
+    if out.returncode != 0:
+        print(out.stderr[-2000:], flush=True)
+        return
+    info = json.loads(out.stdout.strip().splitlines()[-1])
+    record("memory", d, n, "peak_rss_minimize", info["rss_mib"], "MiB")
+    record("memory", d, n, "seconds_minimize_from_random", info["seconds"], "s")
+    record("memory", d, n, "fire_iterations_from_random", info["fire"], "iterations")
+    record("memory", d, n, "newton_iterations_from_random", info["newton"], "iterations")
+
+
+def chart(frame, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for ax, (case, metric, label) in zip(
+        axes,
+        [("fire", "seconds_per_iteration", "FIRE s / iteration"),
+         ("forces", "pair_interactions_per_s", "pair interactions / s"),
+         ("ladder", "seconds_per_step", "s / ladder step (20 per decade)")],
+    ):
+        sub = frame[(frame.case == case) & (frame.metric == metric)]
+        for d, g in sub.groupby("d"):
+            ax.loglog(g["N"], g["value"], "o-", label=f"d={d}")
+        if case == "forces":
+            roof = frame[(frame.case == "roofline") & (frame.metric == "pair_ceiling_per_s")]
+            for d, g in roof.groupby("d"):
+                ax.axhline(g["value"].iloc[0], ls=":", lw=0.8, color=f"C{int(d) - 2}")
+        ax.set_xlabel("N")
+        ax.set_title(label)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller sizes, fewer repeats (a few minutes)")
+    parser.add_argument("--out", default="results/benchmarks/packings.csv")
+    parser.add_argument("--memory-child", nargs=2, type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.memory_child:
+        peak_memory_child(*args.memory_child)
+        return 0
+    dims = [2, 3, 4, 5]
+    sizes = [64, 256, 1024] if args.quick else [64, 256, 1024, 4096]
+    repeats = 3 if args.quick else 5
+    t_all = time.perf_counter()
+    clock, bandwidth = roofline()
+    record("machine", 0, 0, "clock_ghz", clock, "GHz")
+    record("machine", 0, 0, "stream_bandwidth", bandwidth, "B/s")
+    for d in dims:
+        best, compute, memory = pair_ceiling(d, clock, bandwidth)
+        record("roofline", d, 0, "pair_ceiling_per_s", best, "1/s")
+        for n in sizes:
+            its = 2000 if n <= 1024 else 500
+            _, rate = bench_fire_iterations(d, n, its, repeats)
+            record("roofline", d, n, "fraction_of_ceiling", rate / best, "1")
+    for d in dims:
+        for n in ([64, 256] if args.quick else [64, 256, 1024]):
+            bench_ladder_steps(d, n, 3 if args.quick else 5, 1)
+    for d, n in ([(3, 256), (5, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
+        bench_newton_vs_fire(d, n, 1 if args.quick else 3, 200_000 if args.quick else 2_000_000)
+    bench_peak_memory(5, 4096, timeout=240 if args.quick else 1200)
+    record("total", 0, 0, "benchmark_seconds", time.perf_counter() - t_all, "s")
+    frame = pd.DataFrame(ROWS)
+    out = Path(args.out)
+    record_ = provenance(None, None, machine=platform.processor() or platform.machine(), quick=args.quick)
+    write_csv(out, frame, "benchmark", record_)
+    chart(frame, out.with_suffix(".png"))
+    print(f"wrote {out} and {out.with_suffix('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,273 @@
+"""Benchmark of the rigidity stage: seconds and peak memory of the SSS basis against N and d,
+sparse route against dense SVD (speed and accuracy), written to
+results/benchmarks/rigidity.csv and a chart results/benchmarks/rigidity.png.
+
+Test networks. Real ladder packings at N = 4096 take hours, so the networks here are
+made cheaply and say so in the CSV (`source` column):
+
+- ``pruned``: random positions at phi_J + 0.02, energy minimised with scipy L-BFGS
+  (harmonic, diameter 1; not to full precision), then every diameter shrunk by one
+  common factor (positions fixed) until Delta Z hits the target: the weakest contacts
+  go first, as on a decompression without re-minimisation. The rank of R is verified on
+  every network (``counting_ok``); the contact forces of a pruned network are not
+  balanced, so the f* checks are not reported for it.
+- ``goodrich``: the real jammed packings of ../shared/fixtures (N = 64, 128), where the
+  f* checks apply.
+
+Each configuration runs in a fresh subprocess (spawn), which reports wall seconds and
+its peak resident memory (ru_maxrss, includes the ~100 MB interpreter + numpy baseline).
+Times are medians of ``--repeats`` runs. Run: ``python benchmarks/bench_rigidity.py
+--quick`` (about a minute) or without ``--quick`` (tens of minutes: N up to 4096, d up
+to 5, Delta Z up to 50; dense SVD only where d N <= --dense-max-columns).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+GOODRICH = REPO.parent / "shared" / "fixtures" / "goodrich_packings"
+
+
+# --------------------------------------------------------------------------- networks
+
+
+def _energy_gradient(x, n, d, box, diameter=1.0):
+    from scipy.spatial import cKDTree
+
+    x = x.reshape(n, d)
+    wrapped = np.mod(x, box)
+    wrapped[wrapped >= box] = 0.0
+    pairs = cKDTree(wrapped, boxsize=box).query_pairs(diameter, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    sep = x[j] - x[i]
+    sep -= box * np.round(sep / box)
+    r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
+    overlap = 1.0 - r / diameter
+    grad_j = -(2.0 * overlap / (diameter * r))[:, None] * sep
+    g = np.stack(
+        [np.bincount(j, grad_j[:, a], n) - np.bincount(i, grad_j[:, a], n) for a in range(d)], axis=1
+    )
+    return float(np.sum(overlap**2)), g.ravel()
+
+
+def minimised_packing(d: int, n: int, seed: int, cache: Path):
+    """A random packing at phi_J + 0.02 minimised with L-BFGS (cached as .npz)."""
+    import scipy.optimize
+
+    from jamming.config import PHI_JAMMING
+
+    path = cache / f"d{d}_N{n}_seed{seed}.npz"
+    if path.exists():
+        z = np.load(path)
+        return z["positions"], float(z["box"])
+    unit_ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+    box = (n * unit_ball * 0.5**d / (PHI_JAMMING[d] + 0.02)) ** (1 / d)
+    rng = np.random.default_rng(seed)
+    x0 = rng.uniform(0, box, n * d)
+    res = scipy.optimize.minimize(
+        _energy_gradient, x0, args=(n, d, box), jac=True, method="L-BFGS-B",
+        options=dict(maxiter=3000, gtol=1e-9, ftol=1e-30, maxcor=20),
+    )
+    positions = res.x.reshape(n, d)
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez(path, positions=positions, box=box)
+    return positions, box
+
+
+def pruned_diameters(positions, box, target: int) -> np.ndarray:
+    """One common diameter for which the stable contact network has Delta Z = target."""
+    from jamming.contacts import count_contacts
+
+    n = len(positions)
+    lo, hi = 0.8, 1.0
+    for _ in range(100):
+        c = 0.5 * (lo + hi)
+        _, _, count = count_contacts(positions, np.full(n, c), box)
+        if count.delta_z > target:
+            hi = c
+        elif count.delta_z < target:
+            lo = c
+        else:
+            return np.full(n, c)
+    raise RuntimeError(f"Delta Z = {target} not reachable by shrinking (d={positions.shape[1]}, N={n})")
+
+
+def goodrich_packings():
+    import h5py
+
+    for name in sorted(GOODRICH.glob("*.nc")):
+        with h5py.File(name, "r") as f:
+            d = int(round(math.sqrt(f["box"].shape[1])))
+            box = f["box"][0].reshape(d, d)
+            yield name.stem, f["pos"][0].reshape(-1, d) @ box, 2 * f["rad"][0], float(box[0, 0])
+
+
+# --------------------------------------------------------------------------- one measurement
+
+
+def _measure(queue, positions, diameters, box, method, repeats, want_dense_basis):
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from jamming import rigidity as rg
+
+    times = []
+    result = None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = rg.analyze(positions, diameters, box, method=method)
+        times.append(time.perf_counter() - start)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    queue.put(
+        dict(
+            seconds=float(np.median(times)),
+            peak_mb=peak_mb,
+            n_stable=result.n_stable,
+            n_contacts=result.n_contacts,
+            delta_z=result.delta_z,
+            counting_ok=result.counting_ok,
+            flag=result.flag,
+            sigma_min=result.sigma_min,
+            sss_gap=result.sss_gap,
+            sss_residual=result.checks.get("sss_residual", math.nan),
+            orthonormality_error=result.checks.get("orthonormality_error", math.nan),
+            force_balance=result.checks.get("force_balance", math.nan),
+            span_error=result.checks.get("span_error", math.nan),
+            singular_values=result.singular_values,
+            sss=result.sss if want_dense_basis else None,
+        )
+    )
+
+
+def measure(positions, diameters, box, method, repeats, keep_basis=False, timeout=1800):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(
+        target=_measure, args=(queue, positions, diameters, box, method, repeats, keep_basis)
+    )
+    proc.start()
+    out = queue.get(timeout=timeout)
+    proc.join()
+    return out
+
+
+# --------------------------------------------------------------------------- main
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small grid, about a minute")
+    parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument("--dense-max-columns", type=int, default=None,
+                        help="run dense SVD only where d N_stable is at most this")
+    parser.add_argument("--out", type=Path, default=REPO / "results" / "benchmarks" / "rigidity.csv")
+    args = parser.parse_args(argv)
+
+    import pandas as pd
+
+    from jamming import rigidity as rg
+    from jamming.io import provenance, write_csv
+
+    if args.quick:
+        grid = [(2, 256, 10), (3, 256, 10), (3, 512, 20)]
+        repeats = args.repeats or 3
+        dense_max = args.dense_max_columns or 1600
+    else:
+        grid = [(d, n, dz) for d in (2, 3, 4, 5) for n in (256, 1024, 4096) for dz in (10, 20, 50)]
+        repeats = args.repeats or 3
+        dense_max = args.dense_max_columns or 3200
+    cache = args.out.parent / "rigidity_networks"
+    rows = []
+
+    def record_row(source, d, n, target, method, m, extra=None):
+        row = dict(
+            source=source, d=d, N=n, target_delta_z=target, method=method,
+            **{k: v for k, v in m.items() if k not in ("singular_values", "sss")},
+        )
+        row.update(extra or {})
+        rows.append(row)
+        print(
+            f"{source:>24s} d={d} N={n:5d} dZ={m['delta_z']:4d} {method:6s} {m['seconds']:8.3f}s"
+            f" {m['peak_mb']:7.0f}MB residual={m['sss_residual']:.1e} gap={m['sss_gap']:.1e}"
+            + (f" {extra}" if extra else ""),
+            flush=True,
+        )
+
+    if GOODRICH.is_dir():
+        for name, positions, diameters, box in goodrich_packings():
+            dense = measure(positions, diameters, box, "dense", repeats, keep_basis=True)
+            sparse = measure(positions, diameters, box, "sparse", repeats, keep_basis=True)
+            extra = dict(
+                span_distance=rg.span_distance(sparse["sss"], dense["sss"]),
+                sv_rel_diff=float(np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))),
+            )
+            record_row(f"goodrich:{name}", positions.shape[1], len(positions), dense["delta_z"], "dense", dense)
+            record_row(f"goodrich:{name}", positions.shape[1], len(positions), sparse["delta_z"], "sparse", sparse, extra)
+
+    for d, n, target in grid:
+        start = time.perf_counter()
+        positions, box = minimised_packing(d, n, seed=0, cache=cache)
+        made = time.perf_counter() - start
+        try:
+            diameters = pruned_diameters(positions, box, target)
+        except RuntimeError as exc:
+            print(f"skip d={d} N={n} dZ={target}: {exc}", flush=True)
+            continue
+        sparse = measure(positions, diameters, box, "sparse", repeats, keep_basis=True)
+        record_row("pruned", d, n, target, "sparse", sparse, dict(network_seconds=made))
+        if d * sparse["n_stable"] <= dense_max:
+            dense = measure(positions, diameters, box, "dense", 1, keep_basis=True)
+            extra = dict(
+                span_distance=rg.span_distance(sparse["sss"], dense["sss"])
+                if sparse["sss"] is not None and dense["sss"] is not None else math.nan,
+                sv_rel_diff=float(np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))),
+                speedup=dense["seconds"] / sparse["seconds"],
+            )
+            record_row("pruned", d, n, target, "dense", dense, extra)
+
+    frame = pd.DataFrame(rows)
+    write_csv(args.out, frame, "benchmark", provenance(None, 0, benchmark="rigidity", quick=bool(args.quick)))
+    chart(frame, args.out.with_suffix(".png"))
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
+    return 0
+
+
+def chart(frame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pruned = frame[frame["source"] == "pruned"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for (d, method), group in pruned.groupby(["d", "method"]):
+        for dz, sub in group.groupby("target_delta_z"):
+            style = "-o" if method == "sparse" else "--s"
+            axes[0].plot(sub["N"], sub["seconds"], style, label=f"{method} d={d} dZ={dz}")
+            axes[1].plot(sub["N"], sub["peak_mb"], style, label=f"{method} d={d} dZ={dz}")
+    for ax, label in zip(axes, ["seconds (median)", "peak RSS (MB)"]):
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xlabel("N")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].axhline(10, color="grey", lw=0.8)
+    axes[1].axhline(2048, color="grey", lw=0.8)
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.suptitle("SSS basis: sparse (pin + SuperLU projector) vs dense SVD")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
