@@ -24,7 +24,9 @@ ENV = "../../envs/jamming.yaml"
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.abspath(".snakemake/numba_cache"))
 # The `jamming` command of the environment snakemake runs in, also when that
 # environment was not activated (a conda env of --sdm conda still comes first).
-os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
+os.environ["PATH"] = (
+    os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
+)
 # One BLAS/OpenMP thread per job unless a rule asks for more: jobs already run in
 # parallel, and oversubscribed BLAS threads made small solves ten times slower here.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
