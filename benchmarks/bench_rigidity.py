@@ -6,7 +6,8 @@ Test networks. Real ladder packings at N = 4096 take hours, so the networks here
 made cheaply and say so in the CSV (`source` column):
 
 - ``pruned``: random positions at phi_J + 0.02, energy minimised with scipy L-BFGS
-  (harmonic, diameter 1; not to full precision), then every diameter shrunk by one
+  (harmonic; the scene's diameters: 1 and 1.4 in 2D, 1 for d >= 3; 3000 iterations at
+  most, so not to the ladder's precision), then every diameter shrunk by one
   common factor (positions fixed) until Delta Z hits the target: the weakest contacts
   go first, as on a decompression without re-minimisation. The rank of R is verified on
   every network (``counting_ok``); the contact forces of a pruned network are not
@@ -41,23 +42,33 @@ GOODRICH = REPO.parent / "shared" / "fixtures" / "goodrich_packings"
 # --------------------------------------------------------------------------- networks
 
 
-def _energy_gradient(x, n, d, box, diameter=1.0):
+def _energy_gradient(x, n, d, box, diameters):
     from scipy.spatial import cKDTree
 
     x = x.reshape(n, d)
     wrapped = np.mod(x, box)
     wrapped[wrapped >= box] = 0.0
-    pairs = cKDTree(wrapped, boxsize=box).query_pairs(diameter, output_type="ndarray")
+    pairs = cKDTree(wrapped, boxsize=box).query_pairs(diameters.max(), output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
     sep = x[j] - x[i]
     sep -= box * np.round(sep / box)
     r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-    overlap = 1.0 - r / diameter
-    grad_j = -(2.0 * overlap / (diameter * r))[:, None] * sep
+    sigma = 0.5 * (diameters[i] + diameters[j])
+    touching = r < sigma
+    i, j, sep, r, sigma = i[touching], j[touching], sep[touching], r[touching], sigma[touching]
+    overlap = 1.0 - r / sigma
+    grad_j = -(2.0 * overlap / (sigma * r))[:, None] * sep
     g = np.stack(
         [np.bincount(j, grad_j[:, a], n) - np.bincount(i, grad_j[:, a], n) for a in range(d)], axis=1
     )
     return float(np.sum(overlap**2)), g.ravel()
+
+
+def base_diameters(d: int, n: int) -> np.ndarray:
+    """The scene's particles: 50:50 of 1 and 1.4 in 2D, monodisperse 1 for d >= 3."""
+    if d == 2:
+        return np.where(np.arange(n) < n // 2, 1.0, 1.4)
+    return np.ones(n)
 
 
 def minimised_packing(d: int, n: int, seed: int, cache: Path):
@@ -66,40 +77,41 @@ def minimised_packing(d: int, n: int, seed: int, cache: Path):
 
     from jamming.config import PHI_JAMMING
 
+    diameters = base_diameters(d, n)
     path = cache / f"d{d}_N{n}_seed{seed}.npz"
     if path.exists():
         z = np.load(path)
-        return z["positions"], float(z["box"])
+        return z["positions"], diameters, float(z["box"])
     unit_ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
-    box = (n * unit_ball * 0.5**d / (PHI_JAMMING[d] + 0.02)) ** (1 / d)
+    volume = unit_ball * np.sum((diameters / 2) ** d)
+    box = (volume / (PHI_JAMMING[d] + 0.02)) ** (1 / d)
     rng = np.random.default_rng(seed)
     x0 = rng.uniform(0, box, n * d)
     res = scipy.optimize.minimize(
-        _energy_gradient, x0, args=(n, d, box), jac=True, method="L-BFGS-B",
+        _energy_gradient, x0, args=(n, d, box, diameters), jac=True, method="L-BFGS-B",
         options=dict(maxiter=3000, gtol=1e-9, ftol=1e-30, maxcor=20),
     )
     positions = res.x.reshape(n, d)
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(path, positions=positions, box=box)
-    return positions, box
+    return positions, diameters, box
 
 
-def pruned_diameters(positions, box, target: int) -> np.ndarray:
-    """One common diameter for which the stable contact network has Delta Z = target."""
+def pruned_diameters(positions, diameters, box, target: int) -> np.ndarray:
+    """Diameters scaled by one common factor so that the stable network has Delta Z = target."""
     from jamming.contacts import count_contacts
 
-    n = len(positions)
     lo, hi = 0.8, 1.0
     for _ in range(100):
         c = 0.5 * (lo + hi)
-        _, _, count = count_contacts(positions, np.full(n, c), box)
+        _, _, count = count_contacts(positions, c * diameters, box)
         if count.delta_z > target:
             hi = c
         elif count.delta_z < target:
             lo = c
         else:
-            return np.full(n, c)
-    raise RuntimeError(f"Delta Z = {target} not reachable by shrinking (d={positions.shape[1]}, N={n})")
+            return c * diameters
+    raise RuntimeError(f"Delta Z = {target} not reachable by shrinking (d={positions.shape[1]}, N={len(positions)})")
 
 
 def goodrich_packings():
@@ -119,16 +131,18 @@ def _measure(queue, positions, diameters, box, method, repeats, want_dense_basis
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from jamming import rigidity as rg
 
-    times = []
+    times, cpu = [], []
     result = None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = rg.analyze(positions, diameters, box, method=method)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     queue.put(
         dict(
             seconds=float(np.median(times)),
+            cpu_seconds=float(np.median(cpu)),
             peak_mb=peak_mb,
             n_stable=result.n_stable,
             n_contacts=result.n_contacts,
@@ -214,10 +228,10 @@ def main(argv=None) -> int:
 
     for d, n, target in grid:
         start = time.perf_counter()
-        positions, box = minimised_packing(d, n, seed=0, cache=cache)
+        positions, base, box = minimised_packing(d, n, seed=0, cache=cache)
         made = time.perf_counter() - start
         try:
-            diameters = pruned_diameters(positions, box, target)
+            diameters = pruned_diameters(positions, base, box, target)
         except RuntimeError as exc:
             print(f"skip d={d} N={n} dZ={target}: {exc}", flush=True)
             continue

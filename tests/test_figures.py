@@ -239,13 +239,23 @@ def test_wedge_equals_force_volume_stage():
 
 @pytest.mark.slow
 def test_fig1_on_a_real_tiny_series(tmp_path):
-    """The packing stage's tiny 2D series down to Delta Z = 1, then Figure 1 from it."""
+    """The packing stage's tiny 2D series down to Delta Z = 1, then Figure 1 from it.
+
+    Whether a 16-particle series passes through Delta Z = 1 depends on the seed (some
+    stay at Delta Z = 2 down to the floor), so the first of a few seeds that does is used.
+    """
     pytest.importorskip("jamming.ladder")
     from jamming.cli import main
+    from jamming.ladder import load_series
 
-    series = tmp_path / "results/packings/d2/N16/seed0.h5"
-    assert main(["ladder", "--d", "2", "--N", "16", "--seed", "0", "--out", str(series), "--P-max", "0.012",
-                 "--n-per-decade", "40", "--stop-delta-z", "1"]) == 0
+    for seed in range(5):
+        series = tmp_path / f"results/packings/d2/N16/seed{seed}.h5"
+        assert main(["ladder", "--d", "2", "--N", "16", "--seed", str(seed), "--out", str(series),
+                     "--P-max", "0.0101", "--n-per-decade", "40", "--stop-delta-z", "1"]) == 0
+        if (load_series(series).table["delta_z"] == 1).any():
+            break
+    else:
+        pytest.fail("none of seeds 0-4 of a d=2, N=16 ladder reached Delta Z = 1")
     paths, wedge = fig1_method.make(series, tmp_path / "fig1_method")
     _check(paths)
     assert 0 < wedge.theta < math.pi

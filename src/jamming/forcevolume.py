@@ -16,12 +16,14 @@ Methods (see /work/shared/notes/forcevolume-methods.md for the measurements behi
   the extreme rays come from Qhull on the polar of the cross-section, the cross-section
   is triangulated and the gnomonic density (1 + |x|^2)^(-k/2) is integrated on every
   simplex by Grundmann-Moeller cubature (degree 7, degree 5 as the error estimate;
-  pieces where they disagree are redone with Botev). Refuses (``ExactRefused``) when the
+  pieces where they disagree are bisected until they agree: wide cones have large
+  pieces; Botev per piece, which fails silently on slivers, is only a validation
+  option). Refuses (``ExactRefused``) when the
   hull or triangulation would exceed its dimension / size / time budget, or when Qhull
   fails on precision, instead of hanging or returning garbage.
 - ``montecarlo``: plain Gaussian sampling; raises ``InsufficientHits`` when it saw too
   few hits to give a number (never a silent 0).
-- ``rare_event``: ``jamming.rare_event.log_cone_probability`` (multilevel splitting),
+- ``rare_event``: ``jamming.rare_event.log_cone_probability`` (tempered SMC),
   for exponentially small probabilities where the hull cannot go.
 - ``auto``: exact where it is cheap (simplicial cones, k <= 3, or k <= auto_exact_max_dim
   within the budgets), the rare-event method beyond.
@@ -446,85 +448,139 @@ def _triangulated_log_p(red: ReducedCone, rng, opts: dict, start: float):
         )
     _check_time(start, opts, "after the triangulation")
 
-    bary_hi, w_hi = grundmann_moeller_rule(dim, 3)
-    bary_lo, w_lo = grundmann_moeller_rule(dim, 2)
+    pieces = np.concatenate([verts[simplices], np.zeros((simplices.shape[0], 1, dim))], axis=1)
+    if opts["force_botev_pieces"]:
+        log_v, log_se, ok, info = _botev_pieces(pieces, red, rng, opts, start)
+    else:
+        log_v, log_se, info = _adaptive_cubature(pieces, r, opts, start)
+        ok = True
+    diag.update(info)
+    return log_v - log_sphere_area(r), log_se, diag, ok
+
+
+def _gm_pieces(P: np.ndarray, rules, k: int):
+    """log integral (degree 7), log |Q7 - Q5| and log(volume * max density) of simplices P.
+
+    P is (n, dim + 1, dim): the vertices of each simplex in the cross-section.
+    """
+    (b7, w7), (b5, w5) = rules
+    n, _, dim = P.shape
     log_fact = math.lgamma(dim + 1)
-    n_s = simplices.shape[0]
-    log_hi = np.empty(n_s)
-    log_err = np.empty(n_s)
-    log_cap = np.empty(n_s)  # log(volume * max density): a rigorous bound on each piece
-    chunk = max(1, int(2e6 // (bary_hi.shape[0] * dim)))
-    for a in range(0, n_s, chunk):
-        V = verts[simplices[a : a + chunk]]  # (c, dim, dim): far vertices; the origin is the apex
-        _, logdet = np.linalg.slogdet(V)
+    out = np.empty((3, n))
+    chunk = max(1, int(2e6 // (b7.shape[0] * dim)))
+    for a in range(0, n, chunk):
+        Q = P[a : a + chunk]
+        _, logdet = np.linalg.slogdet(Q[:, 1:] - Q[:, :1])
         logvol = logdet - log_fact
-        q_hi, top = _gm_log_integral(V, bary_hi, w_hi, r)
-        q_lo, _ = _gm_log_integral(V, bary_lo, w_lo, r)
-        log_hi[a : a + chunk] = logvol + q_hi
-        log_cap[a : a + chunk] = logvol + top
-        # |Q7 - Q5| relative to Q7, kept in logs (pieces can be e^-100 small).
+        q7, top = _gm_log_mean(Q, b7, w7, k)
+        q5, _ = _gm_log_mean(Q, b5, w5, k)
         with np.errstate(divide="ignore", invalid="ignore"):
-            rel_diff = np.abs(np.expm1(q_lo - q_hi))
-            log_err[a : a + chunk] = logvol + q_hi + np.log(np.maximum(rel_diff, 1e-300))
+            rel = np.abs(np.expm1(q5 - q7))
+            out[0, a : a + chunk] = logvol + q7
+            out[1, a : a + chunk] = logvol + q7 + np.log(np.maximum(rel, 1e-300))
+            out[2, a : a + chunk] = logvol + top
+    return out
+
+
+def _gm_log_mean(Q, bary, w, k):
+    """log of the GM mean of (1 + |x|^2)^(-k/2) over each simplex, and log max on the nodes."""
+    pts = np.einsum("pj,cjd->cpd", bary, Q)
+    logf = -0.5 * k * np.log1p(np.einsum("cpd,cpd->cp", pts, pts))
+    top = logf.max(axis=1, keepdims=True)
+    s = (np.exp(logf - top) * w).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return top[:, 0] + np.log(np.where(s > 0, s, np.nan)), top[:, 0]
+
+
+def _bisect(P: np.ndarray) -> np.ndarray:
+    """Split every simplex in two at the midpoint of its longest edge."""
+    n, nv, _ = P.shape
+    i, j = np.triu_indices(nv, 1)
+    edge = np.linalg.norm(P[:, i] - P[:, j], axis=2)
+    e = np.argmax(edge, axis=1)
+    a, b = i[e], j[e]
+    rows = np.arange(n)
+    mid = 0.5 * (P[rows, a] + P[rows, b])
+    left = P.copy()
+    right = P.copy()
+    left[rows, b] = mid
+    right[rows, a] = mid
+    return np.concatenate([left, right])
+
+
+def _adaptive_cubature(pieces: np.ndarray, k: int, opts: dict, start: float):
+    """Sum of the gnomonic density over the simplices, bisecting those where degree 7 and
+    degree 5 disagree by more than piece_rtol (wide cones have large pieces)."""
+    dim = pieces.shape[2]
+    rules = (grundmann_moeller_rule(dim, 3), grundmann_moeller_rule(dim, 2))
+    vals, errs = [], []
+    todo = pieces
+    n_eval, rounds, log_ref, flat_cut = 0, 0, None, None
+    n_flat = 0
+    log_rtol = math.log(opts["piece_rtol"])
+    while todo.shape[0]:
+        lv, le, lcap = _gm_pieces(todo, rules, k)
+        n_eval += todo.shape[0]
+        if flat_cut is None:
+            flat_cut = np.nanmax(lcap) - 140.0  # Qhull's 'Qt' makes some zero-volume simplices
+        flat = ~np.isfinite(lcap) | (lcap < flat_cut)
+        n_flat += int(flat.sum())
+        with np.errstate(invalid="ignore"):
+            ok = ~flat & np.isfinite(lv) & np.isfinite(le) & (le - lv <= log_rtol)
+        if log_ref is None:
+            log_ref = special.logsumexp(lv[ok]) if ok.any() else special.logsumexp(lcap[~flat])
+        # A piece bounded e^-50 below the total cannot matter: count its bound as error.
+        negligible = ~ok & ~flat & (lcap < log_ref - 50.0)
+        vals.append(lv[ok])
+        errs.append(le[ok])
+        errs.append(lcap[negligible])
+        refine = ~ok & ~flat & ~negligible
+        if not refine.any():
+            break
+        rounds += 1
+        if rounds > opts["max_refinements"] or n_eval + 2 * int(refine.sum()) > opts["max_cubature_pieces"]:
+            raise ExactRefused(
+                f"exact: the cubature did not reach piece_rtol={opts['piece_rtol']:g} within "
+                f"{opts['max_refinements']} bisections / {opts['max_cubature_pieces']} pieces"
+            )
+        todo = _bisect(todo[refine])
         _check_time(start, opts, "during the cubature")
-    # Flat simplices (Qhull's 'Qt' makes some on merged facets) carry no mass.
-    flat = ~np.isfinite(log_cap) | (log_cap < np.nanmax(log_cap) - 140.0)
-    log_hi[flat] = -np.inf
-    log_err[flat] = -np.inf
-    with np.errstate(invalid="ignore"):
-        bad = ~flat & (~np.isfinite(log_hi) | ~np.isfinite(log_err) | (log_err - log_hi > math.log(opts["piece_rtol"])))
-    if opts["force_botev_pieces"]:  # validation mode: Botev on every piece
-        bad = ~flat
-    good = ~flat & ~bad
-    log_ref = special.logsumexp(log_hi[good]) if good.any() else special.logsumexp(log_cap[~flat])
-    # Pieces whose bound is e^-50 below the total cannot matter; count their bound as error.
-    negligible = bad & (log_cap < log_ref - 50.0)
-    log_hi[negligible] = -np.inf
-    log_err[negligible] = log_cap[negligible]
-    bad &= ~negligible
-    bad = np.flatnonzero(bad)
-    diag["n_pieces_flat"] = int(flat.sum())
-    diag["n_pieces_botev"] = int(bad.size)
-    n_botev_failed = 0
-    log_var = 2 * log_err
-    if bad.size > opts["max_botev_pieces"]:
-        raise ExactRefused(
-            f"exact: {bad.size} simplices are too large for the cubature and would need "
-            f"Botev each (> max_botev_pieces={opts['max_botev_pieces']})"
-        )
-    for i in bad:
-        rays = red.u[None, :] + verts[simplices[i]] @ red.U.T
-        rays = np.vstack([rays, red.u])
+    log_v = float(special.logsumexp(np.concatenate(vals)))
+    log_err = special.logsumexp(np.concatenate(errs)) if sum(e.size for e in errs) else -np.inf
+    info = {"n_pieces_flat": n_flat, "n_cubature_pieces": n_eval, "n_refinements": rounds,
+            "n_pieces_botev": 0}
+    return log_v, float(np.exp(log_err - log_v)), info
+
+
+def _botev_pieces(pieces: np.ndarray, red: ReducedCone, rng, opts: dict, start: float):
+    """Validation route: Botev's orthant probability on every simplicial piece."""
+    r = red.cone.rank
+    logs, log_var, failed = [], [], 0
+    dim = pieces.shape[2]
+    flat = 0
+    for P in pieces:
+        _, logdet = np.linalg.slogdet(P[:-1])
+        if not np.isfinite(logdet):
+            flat += 1
+            continue
+        rays = red.u[None, :] + P @ red.U.T  # the origin of the section is the ray u
         rays /= np.linalg.norm(rays, axis=1)[:, None]
-        ok = False
         try:
             facets = np.linalg.inv(rays).T  # rows: normals of the piece's facets
             facets /= np.linalg.norm(facets, axis=1)[:, None]
             lp, rel_se, _, ok = _simplicial_log_p(facets, opts["orthant_samples"], rng)
         except (ValueError, np.linalg.LinAlgError):
             ok = False
-        if ok:
-            log_hi[i] = lp + log_sphere_area(r)
-            log_var[i] = 2 * (log_hi[i] + np.log(max(rel_se, 1e-300)))
-        elif np.isfinite(log_hi[i]) and np.isfinite(log_err[i]):
-            n_botev_failed += 1  # keep the cubature value and its error estimate
-        else:
-            raise ExactRefused("exact: a simplex of the triangulation defeated both the cubature and Botev")
+        if not ok:
+            failed += 1
+            continue
+        logs.append(lp + log_sphere_area(r))
+        log_var.append(2 * (logs[-1] + math.log(max(rel_se, 1e-300))))
         _check_time(start, opts, "during the Botev pieces")
-    diag["n_pieces_botev_failed"] = n_botev_failed
-    log_v = float(special.logsumexp(log_hi))
+    log_v = float(special.logsumexp(logs))
     log_se = float(np.exp(0.5 * special.logsumexp(log_var) - log_v))
-    return log_v - log_sphere_area(r), log_se, diag, n_botev_failed == 0
-
-
-def _gm_log_integral(V: np.ndarray, bary: np.ndarray, w: np.ndarray, k: int):
-    """log of the normalised GM sum of (1 + |x|^2)^(-k/2) over simplices (origin + rows of V)."""
-    pts = np.einsum("pj,cjd->cpd", bary[:, :-1], V)  # last barycentric coordinate: the origin
-    logf = -0.5 * k * np.log1p(np.einsum("cpd,cpd->cp", pts, pts))
-    top = logf.max(axis=1, keepdims=True)
-    s = (np.exp(logf - top) * w).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return top[:, 0] + np.log(np.where(s > 0, s, np.nan)), top[:, 0]
+    info = {"n_pieces_flat": flat, "n_pieces_botev": len(logs), "n_pieces_botev_failed": failed, "dim": dim}
+    return log_v, log_se, failed == 0, info
 
 
 def _hull_simplices(verts: np.ndarray) -> np.ndarray:
@@ -607,7 +663,8 @@ _EXACT_DEFAULTS = {
     "max_ray_bound": 1e9,
     "max_rays": 200_000,
     "max_simplices": 1_000_000,
-    "max_botev_pieces": 2000,
+    "max_refinements": 40,
+    "max_cubature_pieces": 3_000_000,
     "piece_rtol": 1e-6,
     "force_botev_pieces": False,
     "orthant_samples": 20_000,
@@ -679,9 +736,9 @@ def solid_angle(
 
     options (all optional):
       exact: max_dim (10), max_ray_bound (1e9, McMullen bound on the rays), max_rays
-        (2e5), max_simplices (1e6), max_botev_pieces (2000), piece_rtol (1e-6: pieces
-        where cubature degrees 7 and 5 differ more go to Botev), force_botev_pieces
-        (False), orthant_samples (20000), time_budget (300 s: Qhull runs in a child
+        (2e5), max_simplices (1e6), piece_rtol (1e-6: pieces where cubature degrees 7
+        and 5 differ more are bisected), max_refinements (40), max_cubature_pieces
+        (3e6), force_botev_pieces (False: Botev on every piece instead, for validation), orthant_samples (20000), time_budget (300 s: Qhull runs in a child
         process killed at the budget), memory_budget_mb (8000, for that child),
         inprocess_max_points (400: smaller hulls run in-process);
       montecarlo: n_samples (default 1e6), min_hits (default 20);

@@ -424,7 +424,8 @@ def _write_series(settings, out: Path, steps: list[dict], record, complete: bool
 # --- reader ----------------------------------------------------------------------------
 
 class PackingSeries:
-    """A ladder series file: ``.table`` (sorted by P), ``.attrs``, ``.packing(k)``."""
+    """A ladder series file: ``.table`` (sorted by P), ``.attrs``, ``.packing(k)``,
+    ``.step(k)`` (every field of step k, ``positions_lo`` included)."""
 
     def __init__(self, path: str | Path):
         import pandas as pd
@@ -455,8 +456,12 @@ class PackingSeries:
             return g["positions"][()], g["diameters"][()], float(g.attrs["box_length"])
 
     def packing_extended(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
-        """As :meth:`packing`, positions in longdouble (positions + positions_lo): the
-        minimised packing itself, whose residual is the recorded one."""
+        """As :meth:`packing`, positions as longdouble positions + positions_lo.
+
+        Rounded to longdouble (64-bit mantissa on x86) that is ~1e-19 L, enough for
+        force balance to ~1e-12 at P >= 1e-6; the exact double-double pair is in
+        :meth:`step` and :func:`jamming.minimize.contact_forces` uses it.
+        """
         with open_hdf5(self.path, KIND) as f:
             g = self._group(f, k)
             x = extended_positions(g["positions"][()], g["positions_lo"][()])

@@ -74,7 +74,7 @@ class MinimizeOptions:
     fire_tolerance: float = 1e-4
     max_fire_iterations: int = 2_000_000
     max_newton_iterations: int = 30
-    max_contact_changes: int = 6
+    max_contact_changes: int = 20
     fire_retries: int = 3
     newton_first_below: float = 1.0  # start with Newton when the start residual is below this
     newton_first_iterations: int = 5
@@ -301,22 +301,28 @@ def _state(hi, lo, diameters, box_length, candidates, active=None) -> _State:
 def _factor(hi, diameters, box_length, state: _State):
     """Sparse LU of the Hessian of the network of ``state``, one stable particle pinned."""
     n, d = hi.shape
-    rows, cols, vals = hessian_blocks(hi, diameters, float(box_length), state.pairs, True)
-    hess = sp.csr_matrix((vals, (rows, cols)), shape=(n * d, n * d))
+    stable = stable_mask(n, d, state.pairs)
+    # Pairs that involve a rattler get only their positive part k n n^T (Gauss-Newton):
+    # with its negative stress term a rattler's block is indefinite, and Newton would
+    # push it sideways instead of out of the contact.
+    inner = stable[state.pairs[:, 0]] & stable[state.pairs[:, 1]]
+    rows, cols, vals = hessian_blocks(hi, diameters, float(box_length), state.pairs[inner], True)
+    r2, c2, v2 = hessian_blocks(hi, diameters, float(box_length), state.pairs[~inner], True, True)
+    hess = sp.csr_matrix(
+        (np.concatenate([vals, v2]), (np.concatenate([rows, r2]), np.concatenate([cols, c2]))),
+        shape=(n * d, n * d),
+    )
     in_network = np.zeros(n, dtype=bool)
     in_network[state.pairs.ravel()] = True
-    stable = stable_mask(n, d, state.pairs)
     pinned = int(np.flatnonzero(stable)[0])
     in_network[pinned] = False
     particles = np.flatnonzero(in_network)
     dofs = (particles[:, None] * d + np.arange(d)[None, :]).ravel()
     a = hess[dofs][:, dofs].tocsc()
-    # Rattlers that still touch something have a (near) singular block: a small spring
-    # pulls their Newton step towards "leave the contact" instead of off to infinity.
+    # A rattler touching one particle has no stiffness sideways: a small spring there.
     rattler = np.repeat(~stable[particles], d)
     if rattler.any():
-        # enough to outweigh the rattler's own (negative) tangential stiffness -f/r
-        mu = min(2e-3 / float(diameters.max()) ** 2, 2.0 * d * state.tension_max)
+        mu = 1e-6 * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
     lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                    options=dict(SymmetricMode=True))

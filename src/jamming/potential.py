@@ -110,11 +110,12 @@ def harmonic_energy(positions, diameters, box_length, pairs):
 
 
 @njit(cache=True)
-def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False):
+def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False, gauss_newton=False):
     """COO triplets of the paper-convention Hessian (duplicates to be summed).
 
     Only overlapping pairs count, unless ``all_pairs`` (a fixed network in which a pair
-    may also be stretched, as Newton's active set allows).
+    may also be stretched, as Newton's active set allows). ``gauss_newton`` drops the
+    stress term -(f/r)(I - n n^T), keeping the positive k n n^T part only.
     """
     n, d = positions.shape
     n_c = 0
@@ -152,6 +153,8 @@ def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False):
             nvec[a] /= r
         stiffness = 2.0 / (s * s)  # d^2U/dr^2
         tension = -2.0 * (1.0 - r / s) / s / r  # (dU/dr)/r = -f/r
+        if gauss_newton:
+            tension = 0.0
         for a in range(d):
             for b in range(d):
                 block = (stiffness - tension) * nvec[a] * nvec[b]

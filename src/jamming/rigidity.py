@@ -47,8 +47,9 @@ from jamming.io import hdf5_atomic, open_hdf5, write_provenance_attrs
 KIND = "rigidity_series"
 PACKING_KIND = "packing_series"
 
-# Auto method: dense SVD while R has at most this many columns (d N_stable).
-DENSE_MAX_COLUMNS = 1200
+# Auto method: dense SVD while R has at most this many columns (d N_stable); the sparse
+# route is faster above (benchmarks/bench_rigidity.py: 17x at 768 columns).
+DENSE_MAX_COLUMNS = 256
 # A singular value of R counts as zero below RANK_RTOL * sigma_max. Real packings have
 # sigma_min / sigma_max >~ 1e-5 (measured, docs/readme/rigidity.md); round-off zeros are
 # ~1e-15 (dense) and ~1e-13 (sparse, |R v| of a Ritz vector).
