@@ -94,37 +94,39 @@ def bench_ladder_steps(d, n, n_steps, repeats, n_per_decade=20):
     return step0
 
 
-def bench_newton_vs_fire(d, n, repeats, fire_budget):
-    """Same start (FIRE to 1e-4 from random), to 1e-10: FIRE + Newton against FIRE alone."""
-    x, D, L = start(d, n, seed=1)
-    x, _, _, _, _ = fire(x, D, L, 1e-4, 10**6)
+def bench_newton_vs_fire(d, n, repeats, fire_budget, P=1e-4):
+    """One ladder step near jamming (from the packing at P to P 10^(-1/20)), to 1e-10:
+    FIRE + Newton against FIRE alone (float64), same start."""
+    settings = LadderSettings(d=d, N=n, seed=0, P_start=P, P_max=P, n_per_decade=20)
+    step0 = initial_step(settings)
+    target = settings.pressure(-1)
+    phi = step0["phi"] + (target - step0["P"]) / step0["dP_dphi"]
+    D = step0["diameters"] * (phi / step0["phi"]) ** (1.0 / d)
+    x, L = step0["positions"], step0["box_length"]
     t_newton, t_fire, res_fire = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        r = minimize(x, D, L, MinimizeOptions(tolerance=1e-10, newton_first_below=10.0))
+        r = minimize(x, D, L, MinimizeOptions(tolerance=1e-10), previous_diameters=step0["diameters"])
         t_newton.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         _, its, status, res, _ = fire(x, D, L, 1e-10, fire_budget)
         t_fire.append(time.perf_counter() - t0)
         res_fire.append(res)
+    record("polish", d, n, "P_start", P, "1")
     record("polish", d, n, "seconds_fire_plus_newton", np.median(t_newton), "s", repeats)
-    record("polish", d, n, "seconds_fire_alone", np.median(t_fire), "s", repeats)
-    record("polish", d, n, "residual_fire_alone", np.max(res_fire), "1", repeats)
-    record("polish", d, n, "iterations_fire_alone", its, "iterations", repeats)
-    record("polish", d, n, "fire_alone_reached_1e-10", float(status == 0), "bool", repeats)
+    record("polish", d, n, "fire_iterations_fire_plus_newton", r.fire_iterations, "iterations")
+    record("polish", d, n, "newton_iterations_fire_plus_newton", r.newton_iterations, "iterations")
     record("polish", d, n, "residual_fire_plus_newton", r.residual, "1", repeats)
+    record("polish", d, n, "seconds_fire_alone", np.median(t_fire), "s", repeats)
+    record("polish", d, n, "iterations_fire_alone", its, "iterations", repeats)
+    record("polish", d, n, "residual_fire_alone", np.max(res_fire), "1", repeats)
+    record("polish", d, n, "fire_alone_reached_1e-10", float(status == 0), "bool", repeats)
+    # a lower bound when FIRE alone did not get there within its budget
     record("polish", d, n, "speedup_newton_over_fire", np.median(t_fire) / np.median(t_newton), "x", repeats)
 
 
 def roofline():
-    """A simple roofline for the pair kernel on this CPU (one core).
-
-    Compute: the pair loop is scalar (no SIMD across pairs: gathers and a branch), so
-    its ceiling is ~2 flop/cycle (one FMA port busy, no vector lanes) x clock. Flops
-    per pair ~ 4 d (sub, floor, fma, square per component) + 10 (sqrt, divisions,
-    force). Memory: 2 d doubles + 2 ints per pair if nothing is cached; for N <= 4096
-    positions stay in L2, so the compute ceiling binds.
-    """
+    """Clock and streaming bandwidth of this CPU (one core), for the pair-kernel roofline."""
     clock_ghz = None
     try:
         for line in open("/proc/cpuinfo"):
@@ -134,7 +136,6 @@ def roofline():
     except OSError:
         pass
     clock_ghz = clock_ghz or 2.5
-    # measured streaming bandwidth (one core), for the memory side of the roofline
     a = np.ones(2**24)
     t = []
     for _ in range(5):
@@ -147,10 +148,23 @@ def roofline():
 
 
 def pair_ceiling(d, clock_ghz, bandwidth):
-    flops = 4 * d + 10
-    compute = 2 * clock_ghz * 1e9 / flops
-    memory = bandwidth / (2 * d * 8 + 16)
+    """A simple roofline for one pair interaction on one core.
+
+    Compute: the pair loop is scalar (gathers, a branch on r < s), so its ceiling is
+    the scalar FMA throughput, 2 ports x 2 flop = 4 flop/cycle x clock. Flops per pair:
+    per component sub, divide, floor, fma, square-add (minimum image and r^2) plus
+    force accumulation (2 fma), 7 d, and ~12 for sqrt, overlap, force and virial.
+    Memory: 2 d positions + 2 indices per pair when nothing is cached (16 d + 16 bytes).
+    """
+    flops = 7 * d + 12
+    compute = 4 * clock_ghz * 1e9 / flops
+    memory = bandwidth / (16 * d + 16)
     return min(compute, memory), compute, memory
+
+
+def fits(d, n):
+    """Only systems whose box is wider than 2.2 of the largest diameters."""
+    return base_box_length(d, n) > 2.2 * base_diameters(d, n).max()
 
 
 def peak_memory_child(d, n):
@@ -181,6 +195,32 @@ def bench_peak_memory(d, n, timeout):
     record("memory", d, n, "newton_iterations_from_random", info["newton"], "iterations")
 
 
+def bench_peer(peer_csv: Path, repeats):
+    """Against jax-md's FIRE (benchmarks/peer_jaxmd.py, run in its own venv): same start,
+    same stopping rule; our per-iteration time and our time to the same residual."""
+    peer = pd.read_csv(peer_csv, comment="#")
+    for row in peer.itertuples():
+        d, n = int(row.d), int(row.N)
+        per_it, _ = bench_fire_iterations(d, n, 2000, repeats)
+        x, D, L = start(d, n, seed=0)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            r = minimize(x, D, L, MinimizeOptions(tolerance=float(row.tolerance)))
+            times.append(time.perf_counter() - t0)
+        ours = float(np.median(times))
+        record("peer", d, n, "jaxmd_seconds_per_iteration", row.seconds_per_iteration, "s")
+        record("peer", d, n, "ours_seconds_per_iteration", per_it, "s", repeats)
+        record("peer", d, n, "speedup_per_iteration", row.seconds_per_iteration / per_it, "x", repeats)
+        record("peer", d, n, "jaxmd_seconds_to_tolerance", row.seconds, "s")
+        record("peer", d, n, "jaxmd_reached_tolerance", float(str(row.reached) == "True"), "bool")
+        record("peer", d, n, "jaxmd_residual_reached", row.residual, "1")
+        record("peer", d, n, "ours_seconds_to_tolerance", ours, "s", repeats)
+        record("peer", d, n, "ours_residual_reached", r.residual, "1")
+        # a lower bound when jax-md did not get there within its budget
+        record("peer", d, n, "speedup_to_tolerance", row.seconds / ours, "x", repeats)
+
+
 def chart(frame, path):
     import matplotlib
 
@@ -198,7 +238,7 @@ def chart(frame, path):
         for d, g in sub.groupby("d"):
             ax.loglog(g["N"], g["value"], "o-", label=f"d={d}")
         if case == "forces":
-            roof = frame[(frame.case == "roofline") & (frame.metric == "pair_ceiling_per_s")]
+            roof = frame[(frame.case == "roofline") & (frame.metric == "compute_ceiling_per_s")]
             for d, g in roof.groupby("d"):
                 ax.axhline(g["value"].iloc[0], ls=":", lw=0.8, color=f"C{int(d) - 2}")
         ax.set_xlabel("N")
@@ -212,6 +252,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller sizes, fewer repeats (a few minutes)")
     parser.add_argument("--out", default="results/benchmarks/packings.csv")
+    parser.add_argument("--peer", default=None,
+                        help="CSV from benchmarks/peer_jaxmd.py (default: packings_peer.csv beside --out, if present)")
     parser.add_argument("--memory-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.memory_child:
@@ -227,16 +269,25 @@ def main(argv=None):
     for d in dims:
         best, compute, memory = pair_ceiling(d, clock, bandwidth)
         record("roofline", d, 0, "pair_ceiling_per_s", best, "1/s")
-        for n in sizes:
+        record("roofline", d, 0, "compute_ceiling_per_s", compute, "1/s")
+        record("roofline", d, 0, "memory_ceiling_per_s", memory, "1/s")
+        for n in [n for n in sizes if fits(d, n)]:
             its = 2000 if n <= 1024 else 500
             _, rate = bench_fire_iterations(d, n, its, repeats)
-            record("roofline", d, n, "fraction_of_ceiling", rate / best, "1")
+            # positions of N <= 4096 fit in L2, so the compute side is the one that binds
+            record("roofline", d, n, "fraction_of_compute_ceiling", rate / compute, "1")
+            record("roofline", d, n, "fraction_of_memory_ceiling", rate / memory, "1")
     for d in dims:
-        for n in ([64, 256] if args.quick else [64, 256, 1024]):
+        for n in [n for n in ([64, 256] if args.quick else [64, 256, 1024]) if fits(d, n)]:
             bench_ladder_steps(d, n, 3 if args.quick else 5, 1)
-    for d, n in ([(3, 256), (5, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
-        bench_newton_vs_fire(d, n, 1 if args.quick else 3, 200_000 if args.quick else 2_000_000)
+    for d, n in ([(2, 256), (3, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
+        bench_newton_vs_fire(d, n, 1 if args.quick else 3, 100_000 if args.quick else 1_000_000)
     bench_peak_memory(5, 4096, timeout=240 if args.quick else 1200)
+    peer = Path(args.peer) if args.peer else Path(args.out).with_name("packings_peer.csv")
+    if peer.exists():
+        bench_peer(peer, 1 if args.quick else 3)
+    else:
+        print(f"no peer timings at {peer} (run benchmarks/peer_jaxmd.py in its own venv)")
     record("total", 0, 0, "benchmark_seconds", time.perf_counter() - t_all, "s")
     frame = pd.DataFrame(ROWS)
     out = Path(args.out)

@@ -64,7 +64,8 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
     R = jnp.array(x)
     nbrs = neighbor_fn.allocate(R)
     dt = 0.1 * float(diam.min())
-    init, apply = minimize.fire_descent(energy_fn, shift, dt_start=dt, dt_max=10 * dt)
+    # jax-md's defaults are dt_start = 0.1, dt_max = 0.4 (diameter units): keep them
+    init, apply = minimize.fire_descent(energy_fn, shift, dt_start=dt, dt_max=4 * dt)
     state = init(R, neighbor=nbrs)
 
     @jax.jit
@@ -90,20 +91,19 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
     state, nbrs = steps(state, nbrs)  # compile
     jax.block_until_ready(state.position)
     state = init(R, neighbor=nbrs)
-    t0 = time.perf_counter()
     its = 0
     res = residual(state.position)
-    t_per = None
+    seconds = 0.0  # time in FIRE only (the O(N^2) residual check is not counted)
     while its < max_iterations and res > tolerance:
+        t0 = time.perf_counter()
         state, nbrs = steps(state, nbrs)
         jax.block_until_ready(state.position)
+        seconds += time.perf_counter() - t0
         its += chunk
         if nbrs.did_buffer_overflow:
             nbrs = neighbor_fn.allocate(state.position)
-        if t_per is None:
-            t_per = (time.perf_counter() - t0) / chunk
         res = residual(state.position)
-    seconds = time.perf_counter() - t0
+    t_per = seconds / its
     return dict(d=d, N=n, seconds_per_iteration=t_per, iterations=its, seconds=seconds,
                 residual=res, tolerance=tolerance, reached=bool(res <= tolerance))
 

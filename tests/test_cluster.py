@@ -196,8 +196,11 @@ def _equal(a, b) -> bool:
         return all(_equal(a_arr[f], b_arr[f]) for f in a_arr.dtype.names if not _ignored(f))
     if a_arr.shape != b_arr.shape:
         return False
-    if a_arr.dtype.kind in "fc" or b_arr.dtype.kind in "fc":
+    if a_arr.dtype.kind in "fc" and b_arr.dtype.kind in "fc":
         return bool(np.array_equal(a_arr, b_arr, equal_nan=True))
+    if a_arr.dtype.kind == "O" or b_arr.dtype.kind == "O":
+        # Mixed columns (text with gaps read as NaN): equal where equal or both missing.
+        return all(x == y or (pd.isna(x) and pd.isna(y)) for x, y in zip(a_arr.ravel(), b_arr.ravel()))
     return bool(np.array_equal(a_arr, b_arr))
 
 
@@ -275,7 +278,8 @@ def test_compare_trees_sees_a_changed_number_and_ignores_provenance(tmp_path):
         with hdf5_atomic(root / "s.h5", "demo", record) as f:
             f.create_dataset("table", data=np.array([(value, 0.5)], dtype=[("P", "f8"), ("seconds", "f8")]))
             f.attrs["seconds"] = len(created)
-        write_csv(root / "t.csv", pd.DataFrame({"P": [value], "seconds": [len(name)]}), "demo", record)
+        frame = pd.DataFrame({"P": [value, 2.0], "seconds": [len(name), 0], "flag": ["", "low"]})
+        write_csv(root / "t.csv", frame, "demo", record)
     assert _compare_trees(tmp_path / "a/results", tmp_path / "b/results") == []
     diffs = _compare_trees(tmp_path / "a/results", tmp_path / "c/results")
     assert any("s.h5" in d and "table" in d for d in diffs) and any("t.csv" in d for d in diffs)
@@ -347,8 +351,9 @@ def _checkpoint_steps(folder: Path) -> dict[str, tuple[float, np.ndarray]]:
 @pytest.mark.slow
 def test_ci_scene_on_slurm_and_fault_recovery(tmp_path):
     state, env = _start_cluster()
-    # One compile cache for every run here, warmed by the local runs (jobs only read it).
-    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba_cache")
+    # One compile cache for every run here (`make test` sets one for the whole suite),
+    # warmed by the local runs before the SLURM jobs read it.
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
     try:
         _check_ci_scene(tmp_path, env)
         _check_cancel_and_resume(tmp_path, env)

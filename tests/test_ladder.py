@@ -65,8 +65,9 @@ def check_series(path, settings):
     else:
         plateau = t.iloc[: settings.plateau_steps() + 1]
         assert plateau["n_contacts"].nunique() == 1 and low["delta_z"] > 0
-    # phi and Delta Z do not increase much on the way down (small N: Delta Z may jump)
-    assert np.all(np.diff(t["phi"]) > 0)
+    # phi grows with P (a rearrangement may break this locally, so not step by step)
+    assert t["phi"].iloc[-1] > t["phi"].iloc[0]
+    assert np.mean(np.diff(t["phi"]) > 0) >= 0.9
     return series
 
 

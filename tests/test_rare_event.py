@@ -112,9 +112,9 @@ def check_estimate(res, truth, floor=0.05, max_se=None):
     assert res.converged, res.diagnostics.get("warning")
     assert np.isfinite(res.log_p) and np.isfinite(res.log_p_stderr) and res.log_p_stderr > 0
     err = abs(res.log_p - truth)
-    assert err <= 4.0 * res.log_p_stderr + floor, (
-        f"log_p {res.log_p:.4f} vs truth {truth:.4f}: error {err:.3f} > 4 x SE {res.log_p_stderr:.3f} + {floor}"
-    )
+    assert (
+        err <= 4.0 * res.log_p_stderr + floor
+    ), f"log_p {res.log_p:.4f} vs truth {truth:.4f}: error {err:.3f} > 4 x SE {res.log_p_stderr:.3f} + {floor}"
     if max_se is not None:
         assert res.log_p_stderr <= max_se, f"stated SE {res.log_p_stderr:.3f} > {max_se}"
 
@@ -174,6 +174,14 @@ def test_k1_exact():
     assert empty.log_p == -math.inf and empty.diagnostics["empty_interior"]
 
 
+def test_duplicated_rows_and_fewer_rows_than_dimensions():
+    dup = log_cone_probability(np.repeat(orthant(8), 5, axis=0), 0, n_particles=400, n_runs=4)
+    check_estimate(dup, -8 * math.log(2), max_se=0.2)
+    # m < k: a wedge, not pointed; P = 2^-3 all the same
+    wedge = log_cone_probability(orthant(10)[:3], 0, n_particles=400, n_runs=4)
+    check_estimate(wedge, -3 * math.log(2), max_se=0.2)
+
+
 def test_orthant_with_redundant_rows():
     rng = np.random.default_rng(1)
     A = with_redundant_rows(orthant(10), 500, rng) @ random_rotation(10, rng)
@@ -197,7 +205,10 @@ def test_orthant50_unbiased_self_covariance_regression():
     truth = -50 * math.log(2)
     res = log_cone_probability(orthant(50), 7, n_particles=500, n_runs=6)
     assert res.converged
-    assert abs(res.log_p - truth) < 3.0 * res.log_p_stderr + 0.03, (res.log_p - truth, res.log_p_stderr)
+    assert abs(res.log_p - truth) < 3.0 * res.log_p_stderr + 0.03, (
+        res.log_p - truth,
+        res.log_p_stderr,
+    )
     assert res.log_p_stderr < 0.2
 
 
@@ -376,7 +387,24 @@ def test_kernel_matches_numpy_reference(beta, c):
     Xn = np.ascontiguousarray(X.copy())
     BX, HX = np.ascontiguousarray(Xn @ w.Bt), np.ascontiguousarray(Xn @ w.H)
     BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-    re_mod._ess_sweep(Xn, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, beta, (1.0 - beta) / c, 1234, 200, 7)
+    re_mod._ess_sweep(
+        Xn,
+        BX,
+        HX,
+        NU,
+        BN,
+        HN,
+        w.b0,
+        w.gvec,
+        w.mt,
+        w.mu2,
+        w.mt2,
+        beta,
+        (1.0 - beta) / c,
+        1234,
+        200,
+        7,
+    )
     np.testing.assert_allclose(Xn, ref, atol=1e-9)
     np.testing.assert_allclose(BX, Xn @ w.Bt, atol=1e-9)
     np.testing.assert_allclose(HX, Xn @ w.H, atol=1e-9)
@@ -397,7 +425,9 @@ def test_kernel_leaves_half_normal_invariant():
     for sweep in range(20):
         NU = rng.standard_normal(X.shape)
         BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-        re_mod._ess_sweep(X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, 7)
+        re_mod._ess_sweep(
+            X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, 7
+        )
     Z = X @ w.L.T + mu
     assert Z.min() >= -1e-12
     # moments of the half-normal: E z = sqrt(2/pi), E z^2 = 1, E z^4 = 3 (SEs from n k draws)

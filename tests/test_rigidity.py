@@ -151,6 +151,13 @@ def test_hypercubic_lattice_with_pbc_has_one_self_stress_per_lattice_line(d, n):
     # Equal overlaps give equal forces, which lie in that span.
     assert result.checks["span_error"] < 1e-14
     np.testing.assert_allclose(result.forces, result.forces[0], rtol=1e-12)
+    # The sparse route counts the same floppy modes (K is singular: shifted factor) and
+    # gives no basis for a floppy network; with too few computed values it says "at least".
+    sparse = rg.analyze(positions, diameters, box, method="sparse", n_singular=d * n ** (d - 1))
+    assert sparse.rank == result.rank and sparse.sss is None
+    assert f"{d * n ** (d - 1) - d} floppy" in sparse.flag
+    few = rg.analyze(positions, diameters, box, method="sparse", n_singular=1)
+    assert "at least" in few.flag
 
 
 @pytest.mark.parametrize("method", ["dense", "sparse"])

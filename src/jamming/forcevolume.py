@@ -525,10 +525,15 @@ def _adaptive_cubature(pieces: np.ndarray, k: int, opts: dict, start: float):
             flat_cut = np.nanmax(lcap) - 140.0  # Qhull's 'Qt' makes some zero-volume simplices
         flat = ~np.isfinite(lcap) | (lcap < flat_cut)
         n_flat += int(flat.sum())
-        with np.errstate(invalid="ignore"):
-            ok = ~flat & np.isfinite(lv) & np.isfinite(le) & (le - lv <= log_rtol)
         if log_ref is None:
-            log_ref = special.logsumexp(lv[ok]) if ok.any() else special.logsumexp(lcap[~flat])
+            good = ~flat & np.isfinite(lv)
+            log_ref = special.logsumexp(lv[good]) if good.any() else special.logsumexp(lcap[~flat])
+        # Accept a piece when it is accurate on its own, or when its error is a negligible
+        # share of the total error budget (piece_rtol * V spread over all pieces so far).
+        n_total = n_eval + sum(v.size for v in vals)
+        share = log_ref + log_rtol - math.log(max(1, n_total))
+        with np.errstate(invalid="ignore"):
+            ok = ~flat & np.isfinite(lv) & np.isfinite(le) & ((le - lv <= log_rtol) | (le <= share))
         # A piece bounded e^-50 below the total cannot matter: count its bound as error.
         negligible = ~ok & ~flat & (lcap < log_ref - 50.0)
         vals.append(lv[ok])

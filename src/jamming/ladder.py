@@ -164,57 +164,49 @@ def _options(settings: LadderSettings) -> MinimizeOptions:
 
 
 def target_pressure(settings, start: dict, P_target: float, slope: float) -> dict:
-    """Secant in phi from the packing ``start`` to |P/P_target - 1| <= P_tolerance."""
+    """Secant in phi from the packing ``start`` to |P/P_target - 1| <= P_tolerance.
+
+    Every trial starts from the latest jammed trial and the secant step is taken from
+    that trial's own (phi, P): when a decompression triggers a rearrangement, P(phi)
+    jumps to another branch, and a bracket that mixed both branches would bisect for
+    ever; following the latest branch converges (compressing a stable packing is
+    smooth). Only an unjammed trial (P = 0) bounds phi from below.
+    """
     d, L = settings.d, start["box_length"]
     options = _options(settings)
     base_pos, base_lo = start["positions"], start["positions_lo"]
     phi0, D0 = start["phi"], start["diameters"]
     base_D = D0
-    lo = hi = None  # phi known to give P below / above the target
-    points = []  # jammed (phi, P), most recent last
-    if start["P"] > 0:
-        points.append((phi0, start["P"]))
-        if start["P"] < P_target:
-            lo = phi0
-        else:
-            hi = phi0
+    base_phi, base_P = phi0, start["P"]
+    unjammed_phi = None  # largest phi found unjammed
     phi = phi0 + (P_target - start["P"]) / slope
     fire_its = newton_its = pair_evals = 0
     for attempt in range(1, settings.max_adjustments + 1):
-        if lo is not None and hi is not None and not lo < phi < hi:
-            phi = 0.5 * (lo + hi)
-        if phi <= 0:
-            phi = 0.5 * (lo if lo is not None else phi0)
+        if unjammed_phi is not None and phi <= unjammed_phi:
+            phi = 0.5 * (unjammed_phi + base_phi)
         D = _scale_to(D0, phi0, phi, d)
         trial = _Trial(_minimize(settings, base_pos, base_lo, D, L, P_target, options, base_D), D, L, d)
         fire_its += trial.result.fire_iterations
         newton_its += trial.result.newton_iterations
         pair_evals += trial.result.pair_evaluations
         phi = trial.phi
-        if trial.result.jammed and abs(trial.P / P_target - 1) <= settings.P_tolerance:
-            if len(points) >= 1:
-                slope = (trial.P - points[-1][1]) / (phi - points[-1][0])
-            return {
-                "trial": trial, "adjustments": attempt, "fire_iterations": fire_its,
-                "newton_iterations": newton_its, "pair_evaluations": pair_evals,
-                "dP_dphi": slope if np.isfinite(slope) and slope > 0 else float("nan"),
-            }
-        if trial.P < P_target:
-            lo = phi if lo is None else max(lo, phi)
-        else:
-            hi = phi if hi is None else min(hi, phi)
         if trial.result.jammed:
+            s = (trial.P - base_P) / (phi - base_phi) if phi != base_phi else np.nan
+            # a secant across a jump in P(phi) is not a slope of either branch
+            if np.isfinite(s) and 0.1 * slope < s < 10 * slope:
+                slope = s
+            if abs(trial.P / P_target - 1) <= settings.P_tolerance:
+                return {
+                    "trial": trial, "adjustments": attempt, "fire_iterations": fire_its,
+                    "newton_iterations": newton_its, "pair_evaluations": pair_evals,
+                    "dP_dphi": slope,
+                }
             base_pos, base_lo, base_D = trial.result.positions, trial.result.positions_lo, D
-            if points:
-                s = (trial.P - points[-1][1]) / (phi - points[-1][0])
-                if np.isfinite(s) and s > 0:
-                    slope = s
-            points.append((phi, trial.P))
+            base_phi, base_P = phi, trial.P
             phi = phi + (P_target - trial.P) / slope
-        elif hi is None:
-            phi = phi * (1 + 0.01)
         else:
-            phi = 0.5 * (lo + hi)
+            unjammed_phi = phi if unjammed_phi is None else max(unjammed_phi, phi)
+            phi = 0.5 * (unjammed_phi + base_phi) if base_phi > unjammed_phi else phi * 1.01
     raise ConvergenceError(
         f"{_describe(settings, P_target)}: pressure not reached in {settings.max_adjustments}"
         f" density adjustments (last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"

@@ -435,7 +435,10 @@ def _initial_sample(w, n, rng, c_start, min_fraction):
     return c, X, inside, n_in
 
 
-def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, max_shrink, moves):
+def _smc_run(
+    w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, max_shrink, moves,
+    max_moves, decorrelation,
+):
     c, X0, inside, n_in = _initial_sample(w, n, rng, c_start, min_fraction)
     log_p = math.log(n_in / n) if n_in > 0 else -math.inf
     diag = {"c": c, "q0_fraction": n_in / n, "betas": [0.0]}
@@ -452,20 +455,45 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
     acc_t = acc_arc = 0.0
     shrinks = caps = rounds = n_moved = 0
     unique = []
+    sweeps = []
 
     def move(X, beta):
         nonlocal acc_t, acc_arc, shrinks, caps, rounds, n_moved
         s = 1.0 / ((1.0 - beta) / c + beta)
         BX = np.ascontiguousarray(X @ w.Bt)
         HX = np.ascontiguousarray(X @ w.H)
-        for _ in range(n_moves):
+        u0 = w.log_ratio(X, HX, c)
+        for sweep in range(max_moves):
+            if sweep >= n_moves:
+                # stop once the log-weight statistic U has decorrelated from its value
+                # after resampling: U is what the next step weights by, and a lagging U
+                # is what biases an under-mixed run low
+                u = w.log_ratio(X, HX, c)
+                if np.std(u) == 0.0 or np.std(u0) == 0.0:
+                    break
+                if np.corrcoef(u0, u)[0, 1] <= decorrelation:
+                    break
             NU = rng.standard_normal(X.shape) * math.sqrt(s)
             BN = np.ascontiguousarray(NU @ w.Bt)
             HN = np.ascontiguousarray(NU @ w.H)
             seed = int(rng.integers(1, 2**31 - 1))
             st, sa, ns, nc, nr = _ess_sweep(
-                X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, beta, (1.0 - beta) / c, seed,
-                max_shrink, moves,
+                X,
+                BX,
+                HX,
+                NU,
+                BN,
+                HN,
+                w.b0,
+                w.gvec,
+                w.mt,
+                w.mu2,
+                w.mt2,
+                beta,
+                (1.0 - beta) / c,
+                seed,
+                max_shrink,
+                moves,
             )
             acc_t += st
             acc_arc += sa
@@ -473,6 +501,7 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
             caps += nc
             rounds += nr
             n_moved += X.shape[0]
+        sweeps.append(sweep + 1 if max_moves > 0 else 0)
         # recompute exactly: the in-place trigonometric updates accumulate rounding
         return np.ascontiguousarray(X @ w.H)
 
@@ -509,6 +538,7 @@ def _smc_run(w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, 
         capped_moves=caps,
         rounding_skips=rounds,
         min_unique_fraction=min(unique) if unique else 1.0,
+        sweeps_per_step=sweeps,
         final_outside=outside,
     )
     return log_p, steps, converged, diag, X
@@ -532,6 +562,8 @@ def log_cone_probability(
     ep_max_iter=200,
     ep_damping=0.5,
     radial=True,
+    max_moves=50,
+    decorrelation=0.2,
 ) -> RareEventResult:
     """log Prob(A z >= 0) for z ~ N(0, I_k), A (m, k) with unit-norm rows.
 
@@ -550,6 +582,10 @@ def log_cone_probability(
         raise ValueError(f"ess_target must be in (0, 1), got {ess_target}")
     if int(n_moves) != n_moves or n_moves < 1:
         raise ValueError(f"n_moves must be a positive integer, got {n_moves}")
+    if int(max_moves) != max_moves or max_moves < 1:
+        raise ValueError(f"max_moves must be a positive integer, got {max_moves}")
+    if not (-1.0 <= decorrelation < 1.0):
+        raise ValueError(f"decorrelation must be in [-1, 1), got {decorrelation}")
     rng = np.random.default_rng(rng)
     m, k = A.shape
     if max_levels is None:
@@ -610,8 +646,18 @@ def log_cone_probability(
     for r, child in enumerate(rng.spawn(n_runs)):
         tr = time.perf_counter()
         lp, steps, ok, d, _ = _smc_run(
-            w, child, n, int(n_moves), ess_target, int(max_levels), c_start, min_fraction, max_shrink,
+            w,
+            child,
+            n,
+            int(n_moves),
+            ess_target,
+            int(max_levels),
+            c_start,
+            min_fraction,
+            max_shrink,
             1 | (6 if radial else 0),
+            max(int(max_moves), int(n_moves)),
+            decorrelation,
         )
         d["seconds"] = time.perf_counter() - tr
         run_log_p[r], n_levels[r], conv[r] = lp, steps, ok

@@ -253,15 +253,18 @@ def _sparse_kernel(R: sp.csr_matrix, d: int, want_basis: bool, n_singular: int, 
     diagnostics: dict[str, float] = {}
     try:
         lu = _stiffness_factor(Rp)
-        singular = True
+        factored = True
     except RuntimeError:  # K exactly singular: a floppy mode; count it on a shifted K
         lu = _stiffness_factor(Rp, shift=1e-12 * sigma_bound**2)
-        singular = False
+        factored = False
     n_sv = n_singular + SPARSE_MARGIN
     values = _smallest_singular(R, lu, d, n_sv, rng)
     n_floppy = int(np.sum(values <= rtol * sigma_bound))
-    if not singular:
+    if not factored:
         n_floppy = max(n_floppy, 1)
+    if n_floppy and n_floppy >= values.size:
+        # Every computed value is zero: there may be more floppy modes than were computed.
+        diagnostics["floppy_count_is_lower_bound"] = 1.0
     rank = n_free - n_floppy
     nonzero = values[values > rtol * sigma_bound][:n_singular]
     basis = None
@@ -442,9 +445,11 @@ def analyze_network(
     if delta_z < 0:
         reasons.append(f"Delta Z = {delta_z} < 0 (fewer contacts than N_min = {d * (n_stable - 1) + 1})")
     if rank < expected_rank:
+        at_least = "at least " if diagnostics.get("floppy_count_is_lower_bound") else ""
         reasons.append(
             f"floppy mode: rank(R) = {rank} < d (N_stable - 1) = {expected_rank}"
-            f" ({expected_rank - rank} floppy mode(s): a missed contact or an unjammed cluster)"
+            f" ({at_least}{expected_rank - rank} floppy mode(s): a missed contact or an unjammed"
+            " cluster)"
         )
     checks, more = _check_basis(R, F, forces, tol)
     checks.update(diagnostics)
