@@ -49,7 +49,11 @@ def run(name, A, truth, settings, seed, rows):
                 setting=label,
                 n_particles=kw["n_particles"],
                 ess_target=kw.get("ess_target", 0.8),
-                n_moves=kw.get("n_moves", 10),
+                sweeps=(
+                    float(np.mean([sum(d["sweeps_per_step"]) for d in r.diagnostics["runs"]]))
+                    if "runs" in r.diagnostics
+                    else 0.0
+                ),
                 log_p=r.log_p,
                 log_p_stderr=r.log_p_stderr,
                 std_run_log_p=r.diagnostics.get("std_run_log_p", 0.0),
@@ -71,14 +75,14 @@ def main():
     args = ap.parse_args()
     small = ("N500", dict(n_particles=500, n_runs=4))
     default = ("N1000", dict(n_particles=1000, n_runs=4))
-    ref = ("N2000-fine", dict(n_particles=2000, n_runs=4, ess_target=0.9))
     rows = []
+    big = []
     if args.quick:
         settings = [small, default]
         cases = [("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200)]
         closed = [("weyl_A20", weyl_a(20), -math.lgamma(22))]
     else:
-        settings = [small, default, ref]
+        settings = [small, default]
         cases = [
             ("exp", 10, 100),
             ("unif", 10, 100),
@@ -88,21 +92,32 @@ def main():
             ("unif", 50, 500),
             ("exp", 101, 1000),
             ("unif", 101, 1000),
-            ("exp", 101, 3000),
-            ("unif", 101, 3000),
         ]
+        # Delta Z = 100 with 3000 contacts: N = 500 only, to keep the run short
+        big = [("exp", 101, 3000), ("unif", 101, 3000)]
         closed = [
             ("orthant100", np.eye(100), -100 * math.log(2)),
             ("weyl_A50", weyl_a(50), -math.lgamma(52)),
         ]
-    for name, A, truth in closed:
-        run(name, A, truth, settings, 1, rows)
-    for model, k, n in cases:
-        # one seed per cone, so that each cone can be rebuilt on its own
-        A = make_problem_F(n, k, np.random.default_rng([k, n, model == "exp"]), model)
-        run(f"{model}_k{k}_n{n}", A, None, settings, 1, rows)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+
+    def save():
+        pd.DataFrame(rows).to_csv(out / "rare_event.csv", index=False)  # partial results survive
+
+    def physics(model, k, n, todo):
+        # one seed per cone, so that each cone can be rebuilt on its own
+        A = make_problem_F(n, k, np.random.default_rng([k, n, model == "exp"]), model)
+        run(f"{model}_k{k}_n{n}", A, None, todo, 1, rows)
+        save()
+
+    for model, k, n in cases:
+        physics(model, k, n, settings)
+    for name, A, truth in closed:
+        run(name, A, truth, settings, 1, rows)
+        save()
+    for model, k, n in big:
+        physics(model, k, n, [small])
     df = pd.DataFrame(rows)
     df.to_csv(out / "rare_event.csv", index=False)
     import matplotlib
@@ -111,12 +126,12 @@ def main():
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for setting, marker in [("N500", "o"), ("N1000", "s"), ("N2000-fine", "^")]:
+    for setting, marker in [("N500", "o"), ("N1000", "s")]:
         d = df[df.setting == setting]
-        ax.scatter(d.seconds, d.log_p_stderr, marker=marker, label=setting)
+        ax.scatter(d.cpu_seconds, d.log_p_stderr, marker=marker, label=setting)
         for _, r in d.iterrows():
-            ax.annotate(r.cone, (r.seconds, r.log_p_stderr), fontsize=6)
-    ax.set(xscale="log", yscale="log", xlabel="wall seconds (4 runs)", ylabel="stated SE of ln P")
+            ax.annotate(r.cone, (r.cpu_seconds, r.log_p_stderr), fontsize=6)
+    ax.set(xscale="log", yscale="log", xlabel="CPU seconds (4 runs)", ylabel="stated SE of ln P")
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "rare_event.png", dpi=120)

@@ -195,7 +195,7 @@ def main(argv=None) -> int:
         repeats = args.repeats or 3
         dense_max = args.dense_max_columns or 1600
     else:
-        grid = [(d, n, dz) for d in (2, 3, 4, 5) for n in (256, 1024, 4096) for dz in (10, 20, 50)]
+        grid = [(d, n, dz) for d in (3, 5, 2, 4) for n in (256, 1024, 4096) for dz in (20, 50)]
         repeats = args.repeats or 3
         dense_max = args.dense_max_columns or 3200
     cache = args.out.parent / "rigidity_networks"
@@ -209,7 +209,7 @@ def main(argv=None) -> int:
         row.update(extra or {})
         rows.append(row)
         print(
-            f"{source:>24s} d={d} N={n:5d} dZ={m['delta_z']:4d} {method:6s} {m['seconds']:8.3f}s"
+            f"{source:>24s} d={d} N={n:5d} dZ={m['delta_z']:4d} {method:6s} {m['seconds']:8.3f}s (cpu {m['cpu_seconds']:.3f}s)"
             f" {m['peak_mb']:7.0f}MB residual={m['sss_residual']:.1e} gap={m['sss_gap']:.1e}"
             + (f" {extra}" if extra else ""),
             flush=True,
@@ -235,9 +235,10 @@ def main(argv=None) -> int:
         except RuntimeError as exc:
             print(f"skip d={d} N={n} dZ={target}: {exc}", flush=True)
             continue
-        sparse = measure(positions, diameters, box, "sparse", repeats, keep_basis=True)
+        # One run where a single one takes a minute or more (d N > 8192).
+        sparse = measure(positions, diameters, box, "sparse", repeats if d * n <= 8192 else 1, keep_basis=True)
         record_row("pruned", d, n, target, "sparse", sparse, dict(network_seconds=made))
-        if d * sparse["n_stable"] <= dense_max:
+        if d * sparse["n_stable"] <= dense_max and (target == grid[0][2] or args.quick):
             dense = measure(positions, diameters, box, "dense", 1, keep_basis=True)
             extra = dict(
                 span_distance=rg.span_distance(sparse["sss"], dense["sss"])

@@ -171,8 +171,14 @@ def test_non_simplicial_triangulation_against_product_cone(k_extra):
     truth = math.log(omega / (4 * math.pi)) - k_extra * math.log(2) + log_sphere_area(k)
     assert res.diagnostics["route"] == "triangulation_gm"
     assert res.diagnostics["n_rays"] == 12 + k_extra  # rays of a product: those of the factors
+    # Wide cone: large pieces, bisected until cubature degrees 7 and 5 agree.
+    assert res.diagnostics["n_refinements"] > 0
     assert abs(res.log_value - truth) < 4 * res.log_stderr + 1e-9
-    assert res.log_stderr < 2e-3
+    assert res.log_stderr < 1e-3
+    if k_extra == 1:  # the stated error is conservative: the true one is far smaller
+        assert abs(res.log_value - truth) < 0.1 * res.log_stderr
+        tight = solid_angle(rows, method="exact", piece_rtol=1e-7)
+        assert abs(tight.log_value - truth) < 1e-8
 
 
 def narrow_cone(k: int, n_rays: int, width: float, seed: int) -> np.ndarray:
@@ -185,12 +191,12 @@ def narrow_cone(k: int, n_rays: int, width: float, seed: int) -> np.ndarray:
 
 
 def test_narrow_non_simplicial_cone_cubature_agrees_with_botev_pieces():
-    # Narrow cone (like real packings): degree 7 and 5 agree on every piece, no Botev needed;
+    # Narrow cone (like real packings): degree 7 and 5 agree on every piece at once;
     # forcing Botev on every piece is an independent check of the cubature.
     rows = narrow_cone(5, 25, 0.05, seed=5) @ ortho_group.rvs(5, random_state=5)
     gm = solid_angle(rows, method="exact")
     assert gm.diagnostics["route"] == "triangulation_gm" and gm.diagnostics["n_pieces_botev"] == 0
-    assert gm.log_stderr < 1e-8
+    assert gm.log_stderr < 1e-6 and gm.diagnostics["n_refinements"] == 0
     botev = solid_angle(rows, method="exact", rng=1, force_botev_pieces=True, orthant_samples=4000)
     assert botev.diagnostics["n_pieces_botev"] == botev.diagnostics["n_simplices"] - botev.diagnostics["n_pieces_flat"]
     assert abs(botev.log_value - gm.log_value) < 4 * botev.log_stderr

@@ -203,7 +203,7 @@ def test_rotated_direct_sum_non_simplicial():
 def test_orthant50_unbiased_self_covariance_regression():
     """Adaptive moves that use the moved particles' own covariance give +4 nats here."""
     truth = -50 * math.log(2)
-    res = log_cone_probability(orthant(50), 7, n_particles=500, n_runs=6)
+    res = log_cone_probability(orthant(50), 7, n_particles=300, n_runs=6, max_moves=30)
     assert res.converged
     assert abs(res.log_p - truth) < 3.0 * res.log_p_stderr + 0.03, (
         res.log_p - truth,
@@ -230,8 +230,9 @@ def test_large_closed_forms(name, A, truth):
 def test_radial_moves_are_needed():
     """Guard for the scale moves: without them the estimate lags far below the truth."""
     truth = -50 * math.log(2)
-    off = log_cone_probability(orthant(50), 7, n_particles=300, n_runs=4, radial=False, n_moves=3)
-    on = log_cone_probability(orthant(50), 7, n_particles=300, n_runs=4, n_moves=3)
+    kw = dict(n_particles=300, n_runs=4, n_moves=3, max_moves=3)
+    off = log_cone_probability(orthant(50), 7, radial=False, **kw)
+    on = log_cone_probability(orthant(50), 7, **kw)
     assert off.log_p - truth < -0.7
     assert abs(on.log_p - truth) < abs(off.log_p - truth) / 2
 
@@ -259,14 +260,20 @@ def test_level_cap_reports_not_converged():
 
 
 @pytest.mark.slow
-def test_thin_weyl_a50_terminates_and_is_right_or_flagged():
-    """Weyl A_50 (P = 1/51! = e^-152): plain subset simulation never terminates here."""
+def test_thin_weyl_a50_and_adaptive_sweeps():
+    """Weyl A_50 (P = 1/51! = e^-152): plain subset simulation never terminates here.
+
+    Too few sweeps per step leave the particles behind the target: runs come out low
+    and agree with each other (a small, wrong error bar).  The adaptive number of sweeps
+    (until the log-weight statistic decorrelates) removes that."""
     truth = -math.lgamma(52)
-    res = log_cone_probability(weyl_a(50), 1, n_particles=400, n_runs=4)
-    if res.converged:
-        assert abs(res.log_p - truth) <= 4.0 * res.log_p_stderr + 0.5, (res.log_p, res.log_p_stderr)
-    else:
-        assert "warning" in res.diagnostics
+    lag = log_cone_probability(weyl_a(50), 3, n_particles=300, n_runs=4, n_moves=2, max_moves=2)
+    ok = log_cone_probability(weyl_a(50), 3, n_particles=300, n_runs=4)
+    assert lag.log_p - truth < -1.0
+    assert ok.converged
+    assert abs(ok.log_p - truth) <= 4.0 * ok.log_p_stderr + 0.1, (ok.log_p - truth, ok.log_p_stderr)
+    sweeps = [s for r in ok.diagnostics["runs"] for s in r["sweeps_per_step"]]
+    assert min(sweeps) >= 5 and max(sweeps) <= 50 and max(sweeps) > 5
 
 
 @pytest.mark.parametrize(
@@ -280,6 +287,8 @@ def test_thin_weyl_a50_terminates_and_is_right_or_flagged():
         (np.eye(3), {"n_particles": 3}, "n_particles"),
         (np.eye(3), {"max_levels": 0}, "max_levels"),
         (np.eye(3), {"ess_target": 1.5}, "ess_target"),
+        (np.eye(3), {"max_moves": 0}, "max_moves"),
+        (np.eye(3), {"decorrelation": 1.0}, "decorrelation"),
     ],
 )
 def test_bad_input_refused(A, rng_kw, match):

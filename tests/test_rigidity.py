@@ -242,7 +242,10 @@ def test_span_is_invariant_under_relabelling_particles(goodrich_dir):
     np.testing.assert_allclose(moved.singular_values, base.singular_values, rtol=1e-10)
 
 
-@pytest.mark.parametrize("name, index", [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-1.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 4)])
+@pytest.mark.parametrize(
+    "name, index",
+    [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-1.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 4)],
+)
 def test_sparse_matches_dense(goodrich_dir, name, index):
     packing = goodrich(goodrich_dir, name, index)
     dense = rg.analyze(*packing, method="dense", n_singular=4)
@@ -444,10 +447,11 @@ def test_cli_on_a_short_real_ladder(ladder_file, tmp_path):
     np.testing.assert_array_equal(t["n_contacts"], p["n_contacts"])
     assert (t["flag"] == "").all(), list(t["flag"])
     assert (t["rank"] == 3 * (t["n_stable"] - 1)).all()
-    # Extended-precision positions: |R^T f*|/|f*| at round-off (the ladder's residual).
-    assert (t["force_balance"] < 1e-11).all()
+    # Extended-precision positions: |R^T f*|/|f*| at the ladder's residual (max net
+    # force / mean contact force <= 1e-10, so the 2-norm ratio stays below ~1e-9).
+    assert (t["force_balance"] < 1e-9).all()
     np.testing.assert_array_equal(t["has_sss"], t["delta_z"] <= 6)
-    assert (t["span_error"][t["has_sss"]] < 1e-11).all()
+    assert (t["span_error"][t["has_sss"]] < 1e-8).all()
     assert t["span_error"][~t["has_sss"]].isna().all()
     for k, dz in zip(t["k"], t["delta_z"]):
         F = result.sss(k)

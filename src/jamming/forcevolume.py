@@ -670,7 +670,7 @@ _EXACT_DEFAULTS = {
     "max_simplices": 1_000_000,
     "max_refinements": 40,
     "max_cubature_pieces": 3_000_000,
-    "piece_rtol": 1e-6,
+    "piece_rtol": 1e-4,
     "force_botev_pieces": False,
     "orthant_samples": 20_000,
     "time_budget": 300.0,
@@ -741,7 +741,7 @@ def solid_angle(
 
     options (all optional):
       exact: max_dim (10), max_ray_bound (1e9, McMullen bound on the rays), max_rays
-        (2e5), max_simplices (1e6), piece_rtol (1e-6: pieces where cubature degrees 7
+        (2e5), max_simplices (1e6), piece_rtol (1e-4: pieces where cubature degrees 7
         and 5 differ more are bisected), max_refinements (40), max_cubature_pieces
         (3e6), force_botev_pieces (False: Botev on every piece instead, for validation), orthant_samples (20000), time_budget (300 s: Qhull runs in a child
         process killed at the budget), memory_budget_mb (8000, for that child),

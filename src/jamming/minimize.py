@@ -206,6 +206,13 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
     """Run FIRE 2.0 on a copy; returns (positions, iterations, status, residual, pair_evals)."""
     x = np.array(positions, dtype=np.float64, order="C", copy=True)
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
+    # Work in a spatial (cell) order so that the neighbours of i sit near i in memory:
+    # for N d * 16 bytes beyond L1 the random order made the pair loop ~3x slower.
+    order = spatial_order(x, diameters, float(box_length))
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(len(order))
+    x = np.ascontiguousarray(x[order])
+    diameters = np.ascontiguousarray(diameters[order])
     dmin = float(diameters.min())
     # highest frequency ~ sqrt(k z), z ~ 2d: keep dt_max below the stability limit
     dt0 = params.dt0 * dmin * min(1.0, (3.0 / x.shape[1]) ** 0.5)
@@ -216,7 +223,19 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
         params.n_delay, params.f_inc, params.f_dec, params.alpha0, params.f_alpha,
         params.n_negative_max, n * 1e-28,
     )
-    return x, int(it), int(status), float(residual), int(pair_evals)
+    return np.ascontiguousarray(x[inverse]), int(it), int(status), float(residual), int(pair_evals)
+
+
+def spatial_order(positions, diameters, box_length) -> np.ndarray:
+    """Permutation sorting particles by the cell (side ~ largest diameter) they are in."""
+    n, d = positions.shape
+    m = max(1, int(box_length / float(diameters.max())))
+    cells = np.floor(np.mod(positions, box_length) / box_length * m).astype(np.int64)
+    np.clip(cells, 0, m - 1, out=cells)
+    key = np.zeros(n, dtype=np.int64)
+    for a in range(d):
+        key = key * m + cells[:, a]
+    return np.argsort(key, kind="stable")
 
 
 # --- extended-precision forces on a fixed candidate pair list (Newton polish) ---------

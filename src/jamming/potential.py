@@ -54,19 +54,22 @@ def harmonic_forces(positions, diameters, box_length, pairs, forces):
     for i in range(n):
         for a in range(d):
             forces[i, a] = 0.0
+    inverse_box = 1.0 / box_length
     energy = 0.0
     virial = 0.0
     fsum = 0.0
     n_contacts = 0
+    dx = np.empty(d)
     for q in range(pairs.shape[0]):
         i = pairs[q, 0]
         j = pairs[q, 1]
         s = 0.5 * (diameters[i] + diameters[j])
         r2 = 0.0
         for a in range(d):
-            dx = positions[j, a] - positions[i, a]
-            dx -= box_length * np.floor(dx / box_length + 0.5)
-            r2 += dx * dx
+            t = positions[j, a] - positions[i, a]
+            t -= box_length * np.floor(t * inverse_box + 0.5)
+            dx[a] = t
+            r2 += t * t
         if r2 >= s * s:
             continue
         r = np.sqrt(r2)
@@ -78,10 +81,8 @@ def harmonic_forces(positions, diameters, box_length, pairs, forces):
         n_contacts += 1
         c = f / r
         for a in range(d):
-            dx = positions[j, a] - positions[i, a]
-            dx -= box_length * np.floor(dx / box_length + 0.5)
-            forces[j, a] += c * dx
-            forces[i, a] -= c * dx
+            forces[j, a] += c * dx[a]
+            forces[i, a] -= c * dx[a]
     return energy, virial, fsum, n_contacts
 
 

@@ -554,7 +554,7 @@ def log_cone_probability(
     n_runs=4,
     max_levels=None,
     *,
-    n_moves=10,
+    n_moves=5,
     ess_target=0.8,
     c_start=1.0,
     min_fraction=0.3,
@@ -563,17 +563,20 @@ def log_cone_probability(
     ep_damping=0.5,
     radial=True,
     max_moves=50,
-    decorrelation=0.2,
+    decorrelation=0.1,
 ) -> RareEventResult:
     """log Prob(A z >= 0) for z ~ N(0, I_k), A (m, k) with unit-norm rows.
 
     rng: numpy Generator or int seed (same seed, same answer).
     n_particles, n_runs: particles per run and independent runs (error bar).
     max_levels: cap on tempering steps per run (default 20 * k + 200); a run that hits
-    it is reported with converged=False.  Options: n_moves (elliptical slice sweeps per
-    step), ess_target (conditional ESS fraction that sets the step size), c_start and
-    min_fraction (start Gaussian N(mu, c Sigma) with at least that fraction inside),
-    max_shrink, ep_max_iter, ep_damping.
+    it is reported with converged=False.
+    Options: n_moves and max_moves (least and most sweeps per tempering step; sweeps go
+    on until the correlation of the log-weight statistic with its value after
+    resampling is <= decorrelation), ess_target (conditional ESS fraction that sets the
+    step size), c_start and min_fraction (start Gaussian N(mu, c Sigma) with at least
+    that fraction inside), radial (scale moves on/off, for tests), max_shrink,
+    ep_max_iter, ep_damping.
     """
     t0 = time.perf_counter()
     c0 = time.process_time()

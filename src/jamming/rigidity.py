@@ -7,7 +7,7 @@ and computes an orthonormal basis F of the states of self stress, ker(R^T).
 
 Two routes to F, agreeing to round-off (tests/test_rigidity.py):
 
-- ``dense``: full SVD of R; the reference, fine up to about a thousand columns.
+- ``dense``: full SVD of R; the reference (seconds up to ~1000 columns, minutes at ~5000).
 - ``sparse``: pin one particle (removes the d global translations, R' = R without its
   columns), factor K = R'^T R' once with SuperLU, and apply the orthogonal projector
   onto ker(R^T), I - R' K^-1 R'^T, twice to Delta Z + 1 + margin random vectors; an SVD of
@@ -34,25 +34,23 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from jamming.contacts import count_contacts, minimum_image, validate_packing
-from jamming.io import hdf5_atomic, open_hdf5, write_provenance_attrs
+from jamming.io import hdf5_atomic, open_hdf5
 
 KIND = "rigidity_series"
-PACKING_KIND = "packing_series"
 
 # Auto method: dense SVD while R has at most this many columns (d N_stable); the sparse
 # route is faster above (benchmarks/bench_rigidity.py: 17x at 768 columns).
 DENSE_MAX_COLUMNS = 256
-# A singular value of R counts as zero below RANK_RTOL * sigma_max. Real packings have
-# sigma_min / sigma_max >~ 1e-5 (measured, docs/readme/rigidity.md); round-off zeros are
-# ~1e-15 (dense) and ~1e-13 (sparse, |R v| of a Ritz vector).
+# A singular value of R counts as zero below RANK_RTOL * sigma_max. Measured packings have
+# sigma_min / sigma_max ~ 1e-4..1e-2 (docs/readme/rigidity.md); round-off zeros are
+# ~1e-15 (dense) and ~1e-15..1e-13 (sparse, |R v| of a Ritz vector).
 RANK_RTOL = 1e-9
 # Extra random columns beyond Delta Z + 1 in the sparse route: they must project to
 # round-off, which verifies the kernel dimension independently of the counting.
@@ -600,7 +598,9 @@ def analyze_series(
     table = series.table
     for column in ("k", "P"):
         if column not in table.columns:
-            raise ValueError(f"packing series table has no column {column!r} (columns: {list(table.columns)})")
+            raise ValueError(
+                f"packing series table has no column {column!r} (columns: {list(table.columns)})"
+            )
     out_path = Path(out_path)
     partial = out_path.with_name(out_path.name + ".partial")
     signature = _series_signature(series)
@@ -610,7 +610,10 @@ def analyze_series(
         if resume:
             try:
                 with h5py.File(partial, "r") as f:
-                    keep = f.attrs.get("source_signature") == signature and f.attrs.get("settings") == settings
+                    keep = (
+                        f.attrs.get("source_signature") == signature
+                        and f.attrs.get("settings") == settings
+                    )
             except OSError:
                 keep = False
         if not keep:
@@ -642,9 +645,10 @@ def analyze_series(
             part.flush()
             if log is not None:
                 log(
-                    f"step {name}: P={P:.4g} N_stable={result.n_stable} N_contacts={result.n_contacts}"
-                    f" Delta Z={result.delta_z} rank={result.rank} sss={'yes' if result.sss is not None else 'no'}"
-                    f" gap={result.sss_gap:.3g} {seconds:.2f}s" + (f" FLAG: {result.flag}" if result.flag else "")
+                    f"step {name}: P={P:.4g} N_stable={result.n_stable}"
+                    f" N_contacts={result.n_contacts} Delta Z={result.delta_z} rank={result.rank}"
+                    f" sss={'yes' if rec['has_sss'] else 'no'} gap={result.sss_gap:.3g}"
+                    f" {seconds:.2f}s" + (f" FLAG: {result.flag}" if result.flag else "")
                 )
     with h5py.File(partial, "r") as part, hdf5_atomic(out_path, KIND, record) as out:
         for key, value in dict(series.attrs).items():

@@ -6,10 +6,12 @@
 # Installs Debian's slurmctld, slurmd, slurm-client and munge with apt-get when they
 # are missing. Everything else lives under STATE_DIR (default: a new /tmp dir): its
 # own munge key and socket, slurm.conf (no cgroups, no accounting database), spool,
-# logs and PID files, and ports that are free on this host, so it touches no system
-# SLURM/munge set-up and two clusters can run side by side. On success it prints the
-# state dir and writes STATE_DIR/env.sh (`export SLURM_CONF=...`); source that before
-# sbatch/squeue/snakemake. Stop it with tests/cluster/stop_slurm.sh STATE_DIR.
+# logs and PID files, and ports that are free on this host; the system's munge is not
+# used. The one thing outside STATE_DIR is the symlink /etc/slurm/slurm.conf -> ours
+# (see below), so one such cluster runs per host, and none where the host has a SLURM
+# set-up of its own. On success it prints the state dir and writes STATE_DIR/env.sh
+# (`export SLURM_CONF=...`); source that before sbatch/squeue/snakemake. Stop it with
+# tests/cluster/stop_slurm.sh STATE_DIR.
 #
 # Exit status: 0 cluster idle and ready; 77 no cluster possible here (not root, no
 # apt-get, packages cannot be installed, the host has its own /etc/slurm/slurm.conf):
