@@ -13,7 +13,8 @@ Cones:
   (P = 1/(k+1)), and ``weyl``, the Weyl chamber A_(k) (P = 1/(k+1)!, a thin anisotropic
   cone);
 - real packings: the Goodrich jammed packings of ../shared/fixtures (d = 2, N = 64 and
-  d = 3, N = 128 at p = 1e-4; Delta Z = 1..8), reference = the exact method where it runs.
+  d = 3, N = 128 at p = 1e-4, Delta Z = 2..8; full mode adds d = 2 at p = 0.1, Delta Z = 46),
+  reference = the exact method where it runs.
 
 Outputs: results/benchmarks/forcevolume.csv (one row per cone x method x setting; times
 are medians of ``--repeats`` runs, the error is that of the first run) and the chart
@@ -131,7 +132,7 @@ def run_one(rows, method: str, setting: dict, repeats: int, seed: int):
 def settings(quick: bool):
     mc = [1e5, 1e6] if quick else [1e4, 1e5, 1e6, 1e7]
     re = [300, 1000] if quick else [250, 500, 1000, 2000, 4000]
-    out = [("exact", "default", {"time_budget": 60.0 if quick else 300.0})]
+    out = [("exact", "default", {"time_budget": 60.0 if quick else 120.0})]
     out += [("montecarlo", f"n={int(n):.0e}", {"n_samples": int(n)}) for n in mc]
     out += [("rare_event", f"N={n}", {"n_particles": n, "n_runs": 4}) for n in re]
     return out
@@ -152,7 +153,7 @@ def cases(quick: bool):
         out.append(("weyl", f"A_{m}", rows, lp + log_sphere_area(m)))
     packings = [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-4.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 1)]
     if not quick:
-        packings += [("3d_bi_N128_Lp-4.0.nc", 9), ("3d_bi_N128_Lp-4.0.nc", 4)]
+        packings += [("3d_bi_N128_Lp-4.0.nc", 9), ("3d_bi_N128_Lp-4.0.nc", 4), ("2d_polyuniform_N64_Lp-1.0.nc", 2)]
     for name, i in packings:
         F, dz = goodrich_basis(name, i)
         out.append(("packing", f"{name[:2]} N={'64' if name.startswith('2d') else '128'} no.{i}", F, None))
@@ -242,6 +243,7 @@ def plot(frame, pdf_path: Path) -> None:
                "rare_event": frame[frame.method == "rare_event"].setting.iloc[-1]}
     for method, setting in default.items():
         s = frame[(frame.method == method) & (frame.setting == setting)].sort_values("delta_z")
+        s = s[s.reference != "exact"] if method == "exact" else s  # the reference itself
         ok = s[np.isfinite(s.abs_err_log_V)]
         ax.scatter(ok.delta_z, np.maximum(ok.abs_err_log_V, floor), marker=markers[method], color=colors[method],
                    label=f"{method} ({setting})")

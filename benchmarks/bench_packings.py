@@ -282,7 +282,7 @@ def main(argv=None):
             bench_ladder_steps(d, n, 3 if args.quick else 5, 1)
     for d, n in ([(2, 256), (3, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
         bench_newton_vs_fire(d, n, 1 if args.quick else 3, 100_000 if args.quick else 1_000_000)
-    bench_peak_memory(5, 4096, timeout=240 if args.quick else 1200)
+    bench_peak_memory(5, 4096, timeout=900 if args.quick else 1800)
     peer = Path(args.peer) if args.peer else Path(args.out).with_name("packings_peer.csv")
     if peer.exists():
         bench_peer(peer, 1 if args.quick else 3)

@@ -390,12 +390,12 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
     scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
     scene = copy.deepcopy(scene)
     scene["seeds"] = [0]
-    scene["systems"] = [{"d": 2, "N": 32}]
+    scene["systems"] = [{"d": 3, "N": 32}]
     # Many small steps, so that the job is still running when a few are checkpointed.
     scene["packing"]["n_per_decade"] = 200
     config = tmp_path / "fault.yaml"
     config.write_text(yaml.safe_dump(scene))
-    target = "results/packings/d2/N32/seed0.h5"
+    target = "results/packings/d3/N32/seed0.h5"
     reference, remote = tmp_path / "fault_local", tmp_path / "fault_slurm"
     reference.mkdir()
     remote.mkdir()
@@ -430,7 +430,7 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
 
     run = _snakemake(remote, env, config, target, slurm=True)
     assert run.returncode == 0, "rerun after scancel failed\n" + _tail(run)
-    log = (remote / "logs/packings/d2/N32/seed0.log").read_text()
+    log = (remote / "logs/packings/d3/N32/seed0.log").read_text()
     assert f"resuming from {len(kept)} checkpointed steps" in log, log[:2000]
     assert not partial.exists(), "the checkpoint should be removed once the series is written"
     # Kept, not recomputed: a recomputed step would carry its own, new wall time.

@@ -344,6 +344,9 @@ def test_exact_refuses_size_and_time_budgets():
         solid_angle(rows, method="exact", max_ray_bound=10)
     with pytest.raises(ExactRefused, match="time budget"):
         solid_angle(rows, method="exact", time_budget=1e-9)
+    wide = direct_sum(normals, np.eye(1))  # large pieces: the cubature must bisect
+    with pytest.raises(ExactRefused, match="cubature did not reach"):
+        solid_angle(wide, method="exact", max_cubature_pieces=30)
 
 
 def test_exact_refuses_a_qhull_that_outlives_its_time_budget():

@@ -75,3 +75,16 @@ def test_same_input_gives_bitwise_same_output():
     a = minimize(x, diam, box)
     b = minimize(x.copy(), diam.copy(), box)
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.positions_lo, b.positions_lo)
+
+
+def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
+    """Above LU_MAX_DOFS the Newton system is solved by block-Jacobi CG (d = 5,
+    N = 4096 would need > 1.5 GB of LU fill): same minimum, same residual target."""
+    import jamming.minimize as m
+
+    x, diam, box = random_start(3, 64, 0.68, seed=6)
+    lu = minimize(x, diam, box)
+    monkeypatch.setattr(m, "LU_MAX_DOFS", 10)
+    cg = minimize(x, diam, box)
+    assert cg.residual <= 1e-10
+    np.testing.assert_allclose(cg.positions + cg.positions_lo, lu.positions + lu.positions_lo, atol=1e-9)

@@ -896,7 +896,8 @@ class SeriesSettings:
             raise ValueError(f"exact_time_budget must be positive, got {self.exact_time_budget}")
 
     def options(self) -> dict[str, Any]:
-        opts: dict[str, Any] = {"time_budget": float(self.exact_time_budget)}
+        # The Qhull child is capped below the rule's 4 GB so a blow-up is refused, not killed.
+        opts: dict[str, Any] = {"time_budget": float(self.exact_time_budget), "memory_budget_mb": 3000}
         if self.method in ("auto", "rare_event"):
             opts.update(n_particles=int(self.n_particles), n_runs=int(self.n_runs))
         if self.method == "auto":

@@ -343,9 +343,39 @@ def _factor(hi, diameters, box_length, state: _State):
     if rattler.any():
         mu = 1e-6 * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
+    if len(dofs) > LU_MAX_DOFS:
+        return _BlockJacobiCG(a, d), dofs
     lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                    options=dict(SymmetricMode=True))
     return lu, dofs
+
+
+# Above this many degrees of freedom the sparse LU fills in too much (d = 5, N = 4096:
+# > 1.3 GB), so the Newton system is solved by conjugate gradients instead (inexact
+# Newton: each solve to CG_RTOL, the outer iteration corrects the rest).
+LU_MAX_DOFS = 12_000
+CG_RTOL = 1e-6
+
+
+class _BlockJacobiCG:
+    """``solve(b)`` by preconditioned CG; preconditioner: inverse d x d diagonal blocks."""
+
+    def __init__(self, a, d):
+        self.a = a.tocsr()
+        m = a.shape[0] // d
+        coo = a.tocoo()
+        same = coo.row // d == coo.col // d
+        blocks = np.zeros((m, d, d))
+        blocks[coo.row[same] // d, coo.row[same] % d, coo.col[same] % d] = coo.data[same]
+        blocks += 1e-12 * np.eye(d)
+        inv = np.linalg.inv(blocks)
+        rows = (np.arange(m)[:, None, None] * d + np.arange(d)[None, :, None]).repeat(d, 2)
+        cols = (np.arange(m)[:, None, None] * d + np.arange(d)[None, None, :]).repeat(d, 1)
+        self.m = sp.csr_matrix((inv.ravel(), (rows.ravel(), cols.ravel())), shape=a.shape)
+
+    def solve(self, b):
+        x, info = spla.cg(self.a, b, rtol=CG_RTOL, atol=0.0, maxiter=20 * len(b), M=self.m)
+        return x
 
 
 def _solve(factor, state: _State, shape) -> np.ndarray:

@@ -14,9 +14,12 @@ Method (sequential Monte Carlo on a Gaussian path, not plain subset simulation):
 3. In whitened coordinates z = mu + L x (Sigma = L L^T) the start q0 = N(mu, c Sigma)
    is mostly inside the cone; q0(K) is estimated by direct sampling.
 4. Tempering along pi_beta ~ q0^(1-beta) phi^beta 1_K from beta = 0 to 1 with adaptive
-   steps (conditional ESS), resampling, and elliptical slice moves whose prior is a
-   Gaussian fitted to the cone (analytic ellipse/constraint intersection as in LIN-ESS,
-   Gessner, Kanjilal & Hennig 2020, then shrinkage on the remaining smooth factor).
+   steps (conditional ESS), resampling, and sweeps of three exact moves: elliptical
+   slice sampling with a prior fitted to the cone (analytic ellipse/constraint
+   intersection as in LIN-ESS, Gessner, Kanjilal & Hennig 2020, then shrinkage on the
+   remaining smooth factor), and two slice-sampled scale moves (about the EP mean, and
+   about the apex: the radial chi move).  Sweeps per step adapt: they go on until the
+   log-weight statistic has decorrelated from its value after resampling.
    log P = log q0(K) + sum of log mean incremental weights (unbiased in P up to the
    O(1/N) effect of the adaptive schedule).
 
@@ -158,7 +161,8 @@ def _ep_fit(A, max_iter=200, damping=0.5, tol=1e-6):
 
 @njit(cache=True)
 def _ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max_shrink, moves):
-    """One elliptical slice move per particle, in whitened coordinates x.
+    """One sweep per particle, in whitened coordinates x: an elliptical slice move, then
+    the scale moves x -> rho x (moves & 4) and z -> rho z (moves & 2); moves & 1 = ESS.
 
     Target pi(x) ~ N(x; 0, s I) * exp(l(x)) * 1{b0 + B x >= 0}, with
     l(x) = -beta/2 x.(H - I)x - beta gvec.x; NU rows are the N(0, s I) draws.
@@ -436,8 +440,18 @@ def _initial_sample(w, n, rng, c_start, min_fraction):
 
 
 def _smc_run(
-    w, rng, n, n_moves, ess_target, max_levels, c_start, min_fraction, max_shrink, moves,
-    max_moves, decorrelation,
+    w,
+    rng,
+    n,
+    n_moves,
+    ess_target,
+    max_levels,
+    c_start,
+    min_fraction,
+    max_shrink,
+    moves,
+    max_moves,
+    decorrelation,
 ):
     c, X0, inside, n_in = _initial_sample(w, n, rng, c_start, min_fraction)
     log_p = math.log(n_in / n) if n_in > 0 else -math.inf
