@@ -254,6 +254,7 @@ def main(argv=None):
     parser.add_argument("--out", default="results/benchmarks/packings.csv")
     parser.add_argument("--peer", default=None,
                         help="CSV from benchmarks/peer_jaxmd.py (default: packings_peer.csv beside --out, if present)")
+    parser.add_argument("--no-memory", action="store_true", help="skip the N = 4096, d = 5 peak-memory run")
     parser.add_argument("--memory-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.memory_child:
@@ -282,7 +283,8 @@ def main(argv=None):
             bench_ladder_steps(d, n, 3 if args.quick else 5, 1)
     for d, n in ([(2, 256), (3, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
         bench_newton_vs_fire(d, n, 1 if args.quick else 3, 100_000 if args.quick else 1_000_000)
-    bench_peak_memory(5, 4096, timeout=900 if args.quick else 1800)
+    if not args.no_memory:
+        bench_peak_memory(5, 4096, timeout=900 if args.quick else 1800)
     peer = Path(args.peer) if args.peer else Path(args.out).with_name("packings_peer.csv")
     if peer.exists():
         bench_peer(peer, 1 if args.quick else 3)

@@ -182,6 +182,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--dense-max-columns", type=int, default=None,
                         help="run dense SVD only where d N_stable is at most this")
+    parser.add_argument("--dims", type=int, nargs="*", default=None,
+                        help="only these d (rows of other d in an existing CSV are kept)")
     parser.add_argument("--out", type=Path, default=REPO / "results" / "benchmarks" / "rigidity.csv")
     args = parser.parse_args(argv)
 
@@ -198,6 +200,8 @@ def main(argv=None) -> int:
         grid = [(d, n, dz) for d in (3, 5, 2, 4) for n in (256, 1024, 4096) for dz in (20, 50)]
         repeats = args.repeats or 3
         dense_max = args.dense_max_columns or 3200
+    if args.dims:
+        grid = [g for g in grid if g[0] in args.dims]
     cache = args.out.parent / "rigidity_networks"
     rows = []
 
@@ -215,7 +219,7 @@ def main(argv=None) -> int:
             flush=True,
         )
 
-    if GOODRICH.is_dir():
+    if GOODRICH.is_dir() and not args.dims:
         for name, positions, diameters, box in goodrich_packings():
             dense = measure(positions, diameters, box, "dense", repeats, keep_basis=True)
             sparse = measure(positions, diameters, box, "sparse", repeats, keep_basis=True)
@@ -230,10 +234,20 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         positions, base, box = minimised_packing(d, n, seed=0, cache=cache)
         made = time.perf_counter() - start
-        try:
-            diameters = pruned_diameters(positions, base, box, target)
-        except RuntimeError as exc:
-            print(f"skip d={d} N={n} dZ={target}: {exc}", flush=True)
+        # Pruning can leave floppy modes (seen in 2D at N >= 1024 for Delta Z <= 50): then
+        # the next larger Delta Z is tried, so that every timed network is rigid.
+        diameters = None
+        for attempt in (target, 2 * target, 4 * target, 8 * target):
+            try:
+                trial = pruned_diameters(positions, base, box, attempt)
+            except RuntimeError as exc:
+                print(f"skip d={d} N={n} dZ={attempt}: {exc}", flush=True)
+                continue
+            if rg.analyze(positions, trial, box, basis=False, method="sparse").counting_ok:
+                diameters = trial
+                break
+            print(f"d={d} N={n}: pruned network at Delta Z = {attempt} is floppy", flush=True)
+        if diameters is None:
             continue
         # One run where a single one takes a minute or more (d N > 8192).
         sparse = measure(positions, diameters, box, "sparse", repeats if d * n <= 8192 else 1, keep_basis=True)
@@ -249,6 +263,12 @@ def main(argv=None) -> int:
             record_row("pruned", d, n, target, "dense", dense, extra)
 
     frame = pd.DataFrame(rows)
+    if args.dims and args.out.exists():
+        from jamming.io import read_csv
+
+        old, _ = read_csv(args.out, "benchmark")
+        keep = old[~((old["source"] == "pruned") & old["d"].isin(args.dims))]
+        frame = pd.concat([keep, frame], ignore_index=True)
     write_csv(args.out, frame, "benchmark", provenance(None, 0, benchmark="rigidity", quick=bool(args.quick)))
     chart(frame, args.out.with_suffix(".png"))
     print(f"wrote {args.out} and {args.out.with_suffix('.png')}")

@@ -45,12 +45,9 @@ SCENES = ["config.yaml", *sorted(str(p.relative_to(REPO)) for p in (REPO / "conf
 # Each snakemake call on the cluster is wrapped in `timeout -s INT` (the SLURM plugin
 # ignores SIGTERM while it polls); seconds, overridable for slow machines.
 RUN_TIMEOUT = int(os.environ.get("JAMMING_CLUSTER_RUN_TIMEOUT", "420"))
-# Fast polling for a one-node test cluster (a real cluster keeps the profile's values).
-FAST_POLLING = [
-    "--slurm-init-seconds-before-status-checks", "2",
-    "--seconds-between-status-checks", "2",
-    "--latency-wait", "10",
-]
+# Fast polling for a one-node test cluster (a real cluster keeps the profile's values);
+# the plugin backs off by 10 s per status check that sees no job finish.
+FAST_POLLING = ["--slurm-init-seconds-before-status-checks", "2", "--latency-wait", "10"]
 
 
 def _run(args, cwd, env=None, timeout=None):

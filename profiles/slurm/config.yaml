@@ -19,7 +19,9 @@ executor: slurm
 jobs: 200
 max-jobs-per-second: 5
 max-status-checks-per-second: 1
-seconds-between-status-checks: 30
+# The plugin polls adaptively: first check after this many seconds, then 10 s longer
+# after each check that saw no job finish (up to 180 s), back to this after one did.
+slurm-init-seconds-before-status-checks: 40
 # Shared file systems can show a finished job's output late.
 latency-wait: 60
 
