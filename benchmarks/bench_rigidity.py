@@ -282,13 +282,18 @@ def chart(frame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     pruned = frame[frame["source"] == "pruned"]
+    colors = {2: "C0", 3: "C1", 4: "C2", 5: "C3"}
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for (d, method), group in pruned.groupby(["d", "method"]):
-        for dz, sub in group.groupby("target_delta_z"):
-            style = "-o" if method == "sparse" else "--s"
-            axes[0].plot(sub["N"], sub["seconds"], style, label=f"{method} d={d} dZ={dz}")
-            axes[1].plot(sub["N"], sub["peak_mb"], style, label=f"{method} d={d} dZ={dz}")
-    for ax, label in zip(axes, ["seconds (median)", "peak RSS (MB)"]):
+    for (d, method, target), sub in pruned.groupby(["d", "method", "target_delta_z"]):
+        sub = sub.sort_values("N")
+        style = dict(
+            color=colors.get(d, "k"), ls="-" if method == "sparse" else "--",
+            marker="o" if target == pruned["target_delta_z"].min() else "^",
+            label=f"{method} d={d} dZ~{target}",
+        )
+        axes[0].plot(sub["N"], sub["cpu_seconds"], **style)
+        axes[1].plot(sub["N"], sub["peak_mb"], **style)
+    for ax, label in zip(axes, ["CPU seconds (median of repeats)", "peak RSS (MB)"]):
         ax.set_xscale("log", base=2)
         ax.set_yscale("log")
         ax.set_xlabel("N")
@@ -297,7 +302,7 @@ def chart(frame, path: Path) -> None:
     axes[0].axhline(10, color="grey", lw=0.8)
     axes[1].axhline(2048, color="grey", lw=0.8)
     axes[0].legend(fontsize=6, ncol=2)
-    fig.suptitle("SSS basis: sparse (pin + SuperLU projector) vs dense SVD")
+    fig.suptitle("SSS basis: sparse (pin + SuperLU projector, solid) vs dense SVD (dashed)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

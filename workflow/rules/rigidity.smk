@@ -6,7 +6,7 @@
 # Sparse route per ladder step at N = 4096 (seconds, peak MB), measured by
 # benchmarks/bench_rigidity.py; the cost grows ~N^2 (fill of the SuperLU factor). The
 # runtime (minutes) allows twice that for ~7 decades of ladder steps.
-RIGIDITY_COST = {2: (0.5, 300), 3: (3.0, 500), 4: (20.0, 1000), 5: (90.0, 2000)}
+RIGIDITY_COST = {2: (1.0, 250), 3: (4.0, 250), 4: (32.0, 650), 5: (90.0, 1500)}
 RIGIDITY_STEPS = 7 * config["packing"]["n_per_decade"]
 
 
