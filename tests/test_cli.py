@@ -18,12 +18,16 @@ def test_version():
 
 
 def test_help_lists_every_stage_command():
-    from jamming.cli import COMMAND_MODULES
+    from jamming.cli import build_parser
 
+    commands = build_parser()._subparsers._group_actions[0].choices
+    assert {"ladder", "rigidity", "forcevolume", "localpressure", "angoricity", "scaling", "figure"} <= set(commands)
     run = subprocess.run([str(JAMMING), "--help"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0
-    for name in COMMAND_MODULES:
+    for name in commands:
         assert name in run.stdout
+        sub = subprocess.run([str(JAMMING), name, "--help"], capture_output=True, text=True, timeout=60)
+        assert sub.returncode == 0 and "usage" in sub.stdout
 
 
 def test_unknown_command_fails():

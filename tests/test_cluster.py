@@ -47,7 +47,11 @@ SCENES = ["config.yaml", *sorted(str(p.relative_to(REPO)) for p in (REPO / "conf
 RUN_TIMEOUT = int(os.environ.get("JAMMING_CLUSTER_RUN_TIMEOUT", "420"))
 # Fast polling for a one-node test cluster (a real cluster keeps the profile's values);
 # the plugin backs off by 10 s per status check that sees no job finish.
-FAST_POLLING = ["--slurm-init-seconds-before-status-checks", "2", "--latency-wait", "10"]
+FAST_POLLING = [
+    "--slurm-init-seconds-before-status-checks", "2",
+    "--seconds-between-status-checks", "2",
+    "--latency-wait", "10",
+]
 
 
 def _run(args, cwd, env=None, timeout=None):
@@ -103,7 +107,11 @@ def test_slurm_profile_dry_run(tmp_path, scene):
         res = job["resources"]
         assert "mem_mb" in res and "runtime" in res, job
         runtime = int(float(res["runtime"]))
-        assert 1 <= runtime <= cap, f"{scene}: {job['rule']} asks for {runtime} min (cap {cap})"
+        assert 1 <= runtime <= cap, (
+            f"{scene}: {job['rule']} asks for {runtime} min, over a typical walltime limit ({cap} min):"
+            " SLURM refuses such a job. Cap it (common.smk: within_walltime, runtime_for); a stage"
+            " that checkpoints resumes on the profile's retry"
+        )
         assert 100 <= int(float(res["mem_mb"])) <= 256_000, job
 
 

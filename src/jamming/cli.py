@@ -16,10 +16,10 @@ from jamming import __version__
 # Stage commands, in workflow order. A stage adds its line when its command lands.
 COMMAND_MODULES: list[str] = [
     "ladder",
-    "localpressure",
-    "angoricity",
     "rigidity",
     "forcevolume",
+    "localpressure",
+    "angoricity",
     "scaling",
     "figures",
     "cluster",

@@ -58,19 +58,21 @@ class StageCost:
 
 STAGE_COSTS: dict[str, StageCost] = {
     "packings": StageCost(
-        "ladder", 1.0, 1.5, 2.0, 0.0, 1000.0, 0.25,
-        "notes/packings-anchors.md: <~1 s per 2.3 % step at N=256 with Numba, minutes "
-        "per step at N=4096 (FIRE iterations grow ~N^0.5 near jamming); 2x per dimension "
-        "for the neighbour count",
+        "ladder", 0.3, 1.5, 2.5, 0.0, 1000.0, 0.25,
+        "benchmarks/bench_packings.py: 0.27 s per ladder step at d=3, N=256 and 0.05 s at "
+        "d=2 (one core); FIRE cost per iteration ~N (measured to N=1024) times iterations "
+        "~N^0.5 (assumed, near jamming); x2.5 per dimension (d=2 -> 3: x5, d=3 -> 4 at N=64: x1.9)",
     ),
     "rigidity": StageCost(
-        "ladder", 0.5, 1.5, 2.0, 0.0, 1000.0, 0.25,
-        "sparse SuperLU factor of R'^T R' per step (jamming.rigidity), conservative",
+        "ladder", 0.016, 2.0, 4.5, 0.0, 1000.0, 0.1,
+        "benchmarks/bench_rigidity.py (sparse route, N=4096): 1, 4, 32, 90 s per step for "
+        "d=2..5, ~N^2 (fill of the SuperLU factor)",
     ),
     "forcevolume": StageCost(
-        "small_dz", 20.0, 1.0, 1.5, 0.0, 1500.0, 0.1,
-        "notes/forcevolume-methods.md: reduction 1-30 s for 20000 rows, rare-event about "
-        "1-4 s per run at k <= 12 (x n_runs), growing with k and the contact count",
+        "small_dz", 10.0, 1.0, 1.5, 0.0, 1500.0, 0.1,
+        "notes/forcevolume-methods.md: row reduction 1-30 s for 20000 rows, rare-event about "
+        "1-4 s per run at k <= 12 (x n_runs = 4), growing with k and the contact count ~dN "
+        "(no benchmark on real series at k ~ 100 yet)",
     ),
     "localpressure": StageCost(
         "ladder", 0.2, 1.0, 1.5, 0.0, 1000.0, 0.05,

@@ -76,6 +76,16 @@ def mem_mb_for(stage):
     return mem_mb_of_job
 
 
+def within_walltime(minutes):
+    """A runtime request capped at the cluster walltime (24 h, JAMMING_MAX_RUNTIME_MIN).
+
+    For stages that checkpoint: a longer series resumes on the retry (profiles/slurm).
+    """
+    from jamming.cluster import max_runtime_minutes
+
+    return int(min(max_runtime_minutes(), max(1, minutes)))
+
+
 def runtime_for(stage):
     """resources: runtime of a `stage` job, minutes (jamming.cluster.runtime_minutes)."""
     from jamming.cluster import runtime_minutes
