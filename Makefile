@@ -12,7 +12,7 @@ SCENES := config.yaml configs/ci.yaml configs/paper.yaml
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export MPLBACKEND := Agg
 
-.PHONY: figures test test-fast lint format-check dryrun report bench bench-quick clean venv
+.PHONY: figures test test-fast lint format-check dryrun report bench bench-quick bench-packings-peer clean venv
 
 venv: $(STAMP)
 
@@ -53,6 +53,15 @@ bench-quick: $(STAMP)
 
 bench: $(STAMP)
 	set -e; for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
+
+# The jax-md peer of the packing benchmark, in its own venv (never part of `make test`).
+PEER_VENV := .venv-jaxmd
+bench-packings-peer: $(STAMP)
+	test -x $(PEER_VENV)/bin/python || $(PYTHON) -m venv $(PEER_VENV)
+	$(PEER_VENV)/bin/python -m pip install --quiet jax==0.12.0.1 jaxlib==0.12.0.1 jax-md==0.2.29
+	$(PEER_VENV)/bin/python benchmarks/peer_jaxmd.py --cases 3:1024 --max-iterations 20000 \
+	  --out results/benchmarks/packings_peer.csv
+	$(BIN)/python benchmarks/bench_packings.py --quick
 
 clean:
 	rm -rf results .snakemake .numba_cache logs

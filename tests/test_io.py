@@ -95,3 +95,15 @@ def test_json_roundtrip(tmp_path):
     assert doc["A"] == 2.5 and doc["provenance"]["config_hash"] == "h"
     with pytest.raises(FileFormatError):
         read_json(path, "summary_table")
+
+
+def test_atomic_writes_are_readable_by_others_under_the_umask(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        path = write_csv(tmp_path / "m.csv", pd.DataFrame({"a": [1]}), "summary_table", provenance("h"))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
