@@ -14,7 +14,10 @@ localpressure:
   m: 20
   n_clusters: 1000
 forcevolume:
-  max_delta_z: 40
+  # Exact (hull) up to Delta Z = 6, rare-event beyond; 16 keeps the scene in minutes.
+  max_delta_z: 16
   exact_max_delta_z: 6
+  n_runs: 3
+  n_particles: 400
 figures:
   main_system: {d: 3, N: 256}

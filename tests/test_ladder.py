@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from jamming import ladder
 from jamming.contacts import count_contacts
 from jamming.ladder import ConvergenceError, LadderSettings, load_series, partial_dir, run_ladder
 from jamming.minimize import residual
-from jamming.potential import energy_and_pressure
+from jamming.potential import energy_and_pressure, packing_fraction
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(P_start=1e-2, P_max=3e-2, n_per_decade=5)
@@ -213,3 +214,36 @@ def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
     top = t[t["k"] == 0].iloc[0]
     b = top["delta_z"] / (256 * np.sqrt(top["P"]))
     assert 0.75 * B <= b <= 1.25 * B
+
+
+def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch):
+    """Regression (d=2, N=256, seed=3, 20 per decade, k=-11): the first trial, a whole
+    step down from k=-10, unjams at phi_u = 0.8503076; the branch followed from the next
+    (jammed) trial is still jammed at phi_u with P = 0.002836 > P* = 0.0028184. The old
+    secant took phi_u as a lower bound for every later trial, bisected into it and failed
+    after 30 adjustments; the target lies below phi_u on the followed branch."""
+    data = np.load(REPO / "tests" / "data" / "ladder_d2_N256_seed3_k-10.npz")
+    settings = LadderSettings(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+    previous = {name: data[name] for name in ("positions", "positions_lo", "diameters")}
+    previous.update({name: float(data[name]) for name in ("box_length", "phi", "P", "dP_dphi")})
+    before = {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
+    trials = []
+    original = ladder._minimize
+
+    def recording(settings_, positions, positions_lo, diameters, box_length, *args, **kwargs):
+        result = original(settings_, positions, positions_lo, diameters, box_length, *args, **kwargs)
+        trials.append((packing_fraction(diameters, box_length, 2), result.jammed))
+        return result
+
+    monkeypatch.setattr(ladder, "_minimize", recording)
+    step = ladder.next_step(settings, previous, before, -11)
+    P_target = settings.pressure(-11)
+    assert abs(step["P"] / P_target - 1) <= settings.P_tolerance
+    assert step["residual"] <= settings.residual_tolerance
+    _, P = energy_and_pressure(step["positions"], step["diameters"], step["box_length"])
+    assert abs(P / P_target - 1) <= settings.P_tolerance
+    # the situation is the one described: an unjammed trial first, the answer below it
+    phi_u, jammed = trials[0]
+    assert not jammed and all(j for _, j in trials[1:])
+    assert step["phi"] < phi_u
+    assert step["adjustments"] == len(trials) <= 10

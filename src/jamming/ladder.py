@@ -5,10 +5,12 @@ phi_J, minimise, then set P = P_start by uniformly scaling all diameters (positi
 fixed, box fixed). From there targets P_k = P_start 10^(k / n_per_decade): first down
 (k = -1, -2, ...) until Delta Z reaches 0 (or P_floor, with a warning), then up from
 k = 0 to P_max, each step from the previous packing. Pressure control is a safeguarded
-secant in phi (P is linear in phi above jamming): a bracket [phi with P < P*, phi with
-P > P*] is kept, and a secant step outside it becomes a bisection. Each trial starts
-from the latest jammed trial, so that after a rearrangement the secant follows the new
-branch of P(phi).
+secant in phi (P is linear in phi above jamming). Each trial starts from the latest
+jammed trial, so that after a rearrangement the secant follows the new branch of
+P(phi) (no bracket mixing branches is kept); the only safeguard is an unjammed trial
+(P = 0), which bounds phi from below (a secant step below it becomes a bisection) only
+for trials from the same start: a large decompression can unjam where smaller steps
+stay jammed.
 
 Every finished step is written at once, atomically, to its own small file in
 ``<out>.partial/``; a rerun resumes from there. The next step depends only on what the
@@ -53,6 +55,13 @@ START_ABOVE_JAMMING = 1.03  # random start at phi = 1.03 phi_J
 
 class ConvergenceError(RuntimeError):
     """A ladder step could not be converged; the finished steps stay in the checkpoint."""
+
+
+class BranchEndError(ConvergenceError):
+    """Decompression: the followed branch of P(phi) ends (unjams) above the target P."""
+
+
+BRANCH_END_BASES = 3  # successive jammed packings whose decompression unjams: the branch ends
 
 
 @dataclass(frozen=True)
@@ -170,7 +179,13 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
     that trial's own (phi, P): when a decompression triggers a rearrangement, P(phi)
     jumps to another branch, and a bracket that mixed both branches would bisect for
     ever; following the latest branch converges (compressing a stable packing is
-    smooth). Only an unjammed trial (P = 0) bounds phi from below.
+    smooth). Only an unjammed trial (P = 0) bounds phi from below, and only for trials
+    from the same start packing: a large decompression of one packing can unjam at a phi
+    where the branch reached by smaller steps is still jammed (d=2, N=256, seed=3,
+    k=-11: from k=-10 phi=0.8503076 unjams, the branch followed from 0.85054 has
+    P=0.002836 there and reaches the target 0.0028184 below it). A bound from an
+    earlier start therefore does not clamp the secant; the trial from the current
+    start is made, and if it unjams too it becomes the bound for that start.
     """
     d, L = settings.d, start["box_length"]
     options = _options(settings)
@@ -178,19 +193,35 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
     phi0, D0 = start["phi"], start["diameters"]
     base_D = D0
     base_phi, base_P = phi0, start["P"]
-    unjammed_phi = None  # largest phi found unjammed
+    unjammed_phi = None  # largest phi found unjammed from the current base
+    base_id = unjammed_base = 0  # attempt that produced the base / the unjammed bound
+    ended_bases = set()  # bases (with P > P*) from which a decompression unjammed
     phi = phi0 + (P_target - start["P"]) / slope
     fire_its = newton_its = pair_evals = 0
+    last = "no trial"
     for attempt in range(1, settings.max_adjustments + 1):
-        if unjammed_phi is not None and phi <= unjammed_phi:
+        if unjammed_phi is not None and unjammed_base == base_id and phi <= unjammed_phi:
             phi = 0.5 * (unjammed_phi + base_phi)
         D = _scale_to(D0, phi0, phi, d)
-        trial = _Trial(_minimize(settings, base_pos, base_lo, D, L, P_target, options, base_D), D, L, d)
-        fire_its += trial.result.fire_iterations
-        newton_its += trial.result.newton_iterations
-        pair_evals += trial.result.pair_evaluations
-        phi = trial.phi
-        if trial.result.jammed:
+        try:
+            result = minimize(base_pos, D, L, options, positions_lo=base_lo, previous_diameters=base_D)
+        except MinimizationError as exc:
+            # no converged state at this phi from this base (seen next to the end of a
+            # branch, where FIRE crawls): as good as unjammed for the bound, never saved
+            fire_its += exc.fire_iterations
+            newton_its += exc.newton_iterations
+            trial = None
+            phi = packing_fraction(D, L, d)
+            last = f"last trial phi={phi:.10g} did not minimise: {exc}"
+        else:
+            trial = _Trial(result, D, L, d)
+            fire_its += result.fire_iterations
+            newton_its += result.newton_iterations
+            pair_evals += result.pair_evaluations
+            phi = trial.phi
+            last = (f"last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"
+                    f" tolerance {settings.P_tolerance:g}; residual reached {result.residual:.3g}")
+        if trial is not None and trial.result.jammed:
             s = (trial.P - base_P) / (phi - base_phi) if phi != base_phi else np.nan
             # a secant across a jump in P(phi) is not a slope of either branch
             if np.isfinite(s) and 0.1 * slope < s < 10 * slope:
@@ -202,15 +233,29 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
                     "dP_dphi": slope,
                 }
             base_pos, base_lo, base_D = trial.result.positions, trial.result.positions_lo, D
-            base_phi, base_P = phi, trial.P
+            base_phi, base_P, base_id = phi, trial.P, attempt
             phi = phi + (P_target - trial.P) / slope
+        elif phi < base_phi:
+            fresh = unjammed_phi is None or unjammed_base != base_id
+            unjammed_phi = phi if fresh else max(unjammed_phi, phi)
+            unjammed_base = base_id
+            if base_P > P_target:
+                ended_bases.add(base_id)
+            if len(ended_bases) >= BRANCH_END_BASES:
+                raise BranchEndError(
+                    f"{_describe(settings, P_target)}: the branch ends above the target: decompressing"
+                    f" {len(ended_bases)} successive packings (the last at phi={base_phi:.10g},"
+                    f" P={base_P:.6g}) below phi={unjammed_phi:.10g} unjams or does not minimise"
+                    f" ({last})"
+                )
+            phi = 0.5 * (unjammed_phi + base_phi)
+        elif trial is None:
+            phi = 0.5 * (phi + base_phi)  # failed above the base: halve the step
         else:
-            unjammed_phi = phi if unjammed_phi is None else max(unjammed_phi, phi)
-            phi = 0.5 * (unjammed_phi + base_phi) if base_phi > unjammed_phi else phi * 1.01
+            phi = phi * 1.01
     raise ConvergenceError(
         f"{_describe(settings, P_target)}: pressure not reached in {settings.max_adjustments}"
-        f" density adjustments (last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"
-        f" tolerance {settings.P_tolerance:g}; residual reached {trial.result.residual:.3g})"
+        f" density adjustments ({last})"
     )
 
 
