@@ -15,6 +15,14 @@ if not workflow.overwrite_configfiles:
 
 
 include: "workflow/rules/common.smk"
+
+
+wildcard_constraints:
+    d=r"\d+",
+    N=r"\d+",
+    seed=r"\d+",
+
+
 include: "workflow/rules/packings.smk"
 include: "workflow/rules/rigidity.smk"
 include: "workflow/rules/forcevolume.smk"

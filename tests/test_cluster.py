@@ -109,7 +109,7 @@ def test_slurm_profile_dry_run(tmp_path, scene):
         runtime = int(float(res["runtime"]))
         assert 1 <= runtime <= cap, (
             f"{scene}: {job['rule']} asks for {runtime} min, over a typical walltime limit ({cap} min):"
-            " SLURM refuses such a job. Cap it (common.smk: within_walltime, runtime_for); a stage"
+            " SLURM refuses such a job. Cap it (common.smk: runtime_for, jamming.cluster); a stage"
             " that checkpoints resumes on the profile's retry"
         )
         assert 100 <= int(float(res["mem_mb"])) <= 256_000, job

@@ -13,7 +13,9 @@ import pytest
 
 from jamming import ladder
 from jamming.contacts import count_contacts
-from jamming.ladder import ConvergenceError, LadderSettings, load_series, partial_dir, run_ladder
+from jamming.ladder import (BranchEndError, ConvergenceError, LadderSettings, load_series, partial_dir,
+                            run_ladder)
+from jamming.minimize import MinimizationError
 from jamming.minimize import residual
 from jamming.potential import energy_and_pressure, packing_fraction
 
@@ -59,11 +61,11 @@ def check_series(path, settings):
             assert np.allclose(ratio, 1.0)
         assert box == pytest.approx(t["box_length"].iloc[0])
     low = t.iloc[0]
-    assert series.attrs["low_end"] in ("delta_z", "plateau")
+    assert series.attrs["low_end"] in ("delta_z", "plateau", "unjammed")
     assert series.attrs["complete"]
     if series.attrs["low_end"] == "delta_z":
         assert low["delta_z"] == settings.stop_delta_z
-    else:
+    elif series.attrs["low_end"] == "plateau":
         plateau = t.iloc[: settings.plateau_steps() + 1]
         assert plateau["n_contacts"].nunique() == 1 and low["delta_z"] > 0
     # phi grows with P (a rearrangement may break this locally, so not step by step)
@@ -216,26 +218,42 @@ def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
     assert 0.75 * B <= b <= 1.25 * B
 
 
+def _stored_step(name):
+    data = np.load(REPO / "tests" / "data" / name)
+    previous = {key: data[key] for key in ("positions", "positions_lo", "diameters")}
+    previous.update({key: float(data[key]) for key in ("box_length", "phi", "P", "dP_dphi")})
+    return previous, {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
+
+
+def _record_trials(monkeypatch, fail_first=0):
+    """Record (phi, jammed) of every trial minimisation; the first ``fail_first`` raise."""
+    trials = []
+    original = ladder.minimize
+
+    def recording(positions, diameters, box_length, *args, **kwargs):
+        if len(trials) < fail_first:
+            trials.append((packing_fraction(diameters, box_length, len(positions[0])), None))
+            raise MinimizationError("injected", residual=1.0, fire_iterations=7, newton_iterations=0)
+        result = original(positions, diameters, box_length, *args, **kwargs)
+        trials.append((packing_fraction(diameters, box_length, len(positions[0])), result.jammed))
+        return result
+
+    monkeypatch.setattr(ladder, "minimize", recording)
+    return trials
+
+
+SEED3 = dict(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+
+
 def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch):
     """Regression (d=2, N=256, seed=3, 20 per decade, k=-11): the first trial, a whole
     step down from k=-10, unjams at phi_u = 0.8503076; the branch followed from the next
     (jammed) trial is still jammed at phi_u with P = 0.002836 > P* = 0.0028184. The old
     secant took phi_u as a lower bound for every later trial, bisected into it and failed
     after 30 adjustments; the target lies below phi_u on the followed branch."""
-    data = np.load(REPO / "tests" / "data" / "ladder_d2_N256_seed3_k-10.npz")
-    settings = LadderSettings(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20)
-    previous = {name: data[name] for name in ("positions", "positions_lo", "diameters")}
-    previous.update({name: float(data[name]) for name in ("box_length", "phi", "P", "dP_dphi")})
-    before = {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
-    trials = []
-    original = ladder._minimize
-
-    def recording(settings_, positions, positions_lo, diameters, box_length, *args, **kwargs):
-        result = original(settings_, positions, positions_lo, diameters, box_length, *args, **kwargs)
-        trials.append((packing_fraction(diameters, box_length, 2), result.jammed))
-        return result
-
-    monkeypatch.setattr(ladder, "_minimize", recording)
+    settings = LadderSettings(**SEED3)
+    previous, before = _stored_step("ladder_d2_N256_seed3_k-10.npz")
+    trials = _record_trials(monkeypatch)
     step = ladder.next_step(settings, previous, before, -11)
     P_target = settings.pressure(-11)
     assert abs(step["P"] / P_target - 1) <= settings.P_tolerance
@@ -244,6 +262,54 @@ def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch)
     assert abs(P / P_target - 1) <= settings.P_tolerance
     # the situation is the one described: an unjammed trial first, the answer below it
     phi_u, jammed = trials[0]
-    assert not jammed and all(j for _, j in trials[1:])
+    assert jammed is False and all(j for _, j in trials[1:])
     assert step["phi"] < phi_u
     assert step["adjustments"] == len(trials) <= 10
+
+
+def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch):
+    """A trial that does not minimise (d=3, N=256, seed=1, k=-53: Newton stalled at
+    1.18e-10 > 1e-10) used to stop the series; now it bounds phi and the step converges
+    from the same start to the same tolerances."""
+    settings = LadderSettings(**SEED3)
+    previous, before = _stored_step("ladder_d2_N256_seed3_k-10.npz")
+    trials = _record_trials(monkeypatch, fail_first=2)
+    step = ladder.next_step(settings, previous, before, -11)
+    assert abs(step["P"] / settings.pressure(-11) - 1) <= settings.P_tolerance
+    assert step["residual"] <= settings.residual_tolerance
+    assert [j for _, j in trials[:2]] == [None, None] and trials[-1][1]
+    assert trials[1][0] == pytest.approx(0.5 * (trials[0][0] + previous["phi"]), rel=1e-12)
+    assert step["fire_iterations"] >= 14
+
+
+def test_branch_that_unjams_above_the_target_ends_the_way_down(monkeypatch, tmp_path):
+    """d=2, N=128, seed=2 (20 per decade): the Delta Z = 1 branch from k=-51 ends between
+    P = 2.59e-5 and 2.57e-5; every decompression towards P(-52) = 2.51e-5 unjams the
+    packing completely. That is reported as BranchEndError (not 30 futile adjustments
+    and a 2e6-iteration FIRE stall), and the ladder ends its way down there."""
+    settings = LadderSettings(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+    previous, before = _stored_step("ladder_d2_N128_seed2_k-51.npz")
+    trials = _record_trials(monkeypatch)
+    with pytest.raises(BranchEndError, match=r"N=128, seed=2, target P=2\.51189e-05: the branch ends"):
+        ladder.next_step(settings, previous, before, -52)
+    assert len(trials) <= 8 and sum(j is False for _, j in trials) == ladder.BRANCH_END_BASES
+    assert min(phi for phi, j in trials if j) > max(phi for phi, j in trials if j is False)
+
+    # the ladder: BranchEndError on the way down -> low_end "unjammed", complete, k contiguous
+    monkeypatch.undo()
+    small = LadderSettings(d=2, N=32, seed=0, **SMALL)
+    real = ladder.next_step
+
+    def ending(settings_, previous_, before_, k):
+        if k == -2:
+            raise BranchEndError("injected branch end")
+        return real(settings_, previous_, before_, k)
+
+    monkeypatch.setattr(ladder, "next_step", ending)
+    lines = []
+    out = tmp_path / "ends.h5"
+    run_ladder(small, out, log=lines.append)
+    series = check_series(out, small)
+    assert series.attrs["low_end"] == "unjammed" and series.attrs["complete"]
+    assert sorted(series.ks)[0] == -1
+    assert any(line.startswith("low end: injected branch end") for line in lines)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import copy
 import math
+import os
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -154,3 +156,23 @@ def load_scene(path: str | Path) -> dict:
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a YAML mapping at the top level")
     return validate_scene(raw)
+
+
+def prepare_job_environment(workdir: str | Path = ".") -> None:
+    """Environment that every workflow job inherits (called once by the Snakefile).
+
+    - ``NUMBA_CACHE_DIR`` per run directory: Numba's on-disk cache can race between
+      jobs of different checkouts.
+    - The ``jamming`` command of the interpreter snakemake runs in comes first on PATH,
+      also when that environment was not activated (with ``--sdm conda`` the rule's
+      conda environment is put in front of it again).
+    - One BLAS/OpenMP thread per job unless a rule sets more: jobs already run in
+      parallel, and oversubscribed BLAS threads made small solves ten times slower.
+    """
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(workdir).resolve() / ".snakemake" / "numba_cache"))
+    bindir = os.path.dirname(sys.executable)
+    path = os.environ.get("PATH", "")
+    if path.split(os.pathsep)[0] != bindir:
+        os.environ["PATH"] = bindir + os.pathsep + path
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")

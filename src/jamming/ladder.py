@@ -3,7 +3,10 @@
 Protocol (SCIENCE.md section 2): random positions at a packing fraction a little above
 phi_J, minimise, then set P = P_start by uniformly scaling all diameters (positions
 fixed, box fixed). From there targets P_k = P_start 10^(k / n_per_decade): first down
-(k = -1, -2, ...) until Delta Z reaches 0 (or P_floor, with a warning), then up from
+(k = -1, -2, ...) until Delta Z reaches 0, the contact network stops changing
+(plateau), the followed branch unjams before the next target (``low_end = "unjammed"``,
+see :func:`target_pressure`; no rung is skipped, so k stays contiguous), or P_floor
+(with a warning), then up from
 k = 0 to P_max, each step from the previous packing. Pressure control is a safeguarded
 secant in phi (P is linear in phi above jamming). Each trial starts from the latest
 jammed trial, so that after a rearrangement the secant follows the new branch of
@@ -186,6 +189,13 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
     P=0.002836 there and reaches the target 0.0028184 below it). A bound from an
     earlier start therefore does not clamp the secant; the trial from the current
     start is made, and if it unjams too it becomes the bound for that start.
+
+    A trial whose minimisation does not converge is never kept; it bounds phi like an
+    unjammed one (or, above the start, halves the step). When decompressions of
+    ``BRANCH_END_BASES`` successive jammed packings with P > P_target all unjam (or fail
+    to minimise), the branch ends above the target: :class:`BranchEndError` (d=2, N=128,
+    seed=2, k=-52: the Delta Z = 1 branch ends between P = 2.59e-5 and 2.57e-5, target
+    2.51e-5; below it the packing unjams completely).
     """
     d, L = settings.d, start["box_length"]
     options = _options(settings)
@@ -429,9 +439,17 @@ def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | Non
             low_end = "floor"
             break
         if k - 1 not in steps:
-            done(next_step(settings, steps[k], steps.get(k + 1) if k < 0 else None, k - 1))
+            try:
+                step = next_step(settings, steps[k], steps.get(k + 1) if k < 0 else None, k - 1)
+            except BranchEndError as exc:
+                # the target exists on no branch reachable from here: the packing unjams
+                # on the way to it; the low end is step k (recomputed alike on resume)
+                low_end = "unjammed"
+                log(f"low end: {exc}; the way down ends at k={k} with Delta Z={steps[k]['delta_z']}")
+                break
+            done(step)
         k -= 1
-    reached_low = low_end in ("delta_z", "plateau")
+    reached_low = low_end in ("delta_z", "plateau", "unjammed")
     # Up: k = 1 .. k_max.
     for k in range(1, settings.k_max() + 1):
         if k not in steps:

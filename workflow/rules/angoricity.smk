@@ -19,16 +19,8 @@ rule angoricity:
         ENV
     threads: 1
     resources:
-        # All samples in memory: seeds x clusters x steps (about 12 decades) x 16 bytes.
-        mem_mb=lambda wildcards: 2000
-        + len(SEEDS)
-        * config["localpressure"]["n_clusters"]
-        * config["packing"]["n_per_decade"]
-        * 12
-        * 16
-        // 1000000,
-        runtime=lambda wildcards: 10
-        + len(SEEDS) * config["angoricity"]["n_bootstrap"] // 100,
+        mem_mb=mem_mb_for("angoricity"),
+        runtime=runtime_for("angoricity"),
     params:
         estimators=" ".join(config["angoricity"]["estimators"]),
         main=config["angoricity"]["main_estimator"],

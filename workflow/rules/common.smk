@@ -3,9 +3,8 @@
 # that each stage's .smk extends.
 
 import os
-import sys
 
-from jamming.config import ConfigError, validate_scene
+from jamming.config import ConfigError, prepare_job_environment, validate_scene
 from jamming.io import config_hash
 
 try:
@@ -20,26 +19,11 @@ SEEDS = list(config["seeds"])
 SYSTEMS = [(s["d"], s["N"]) for s in config["systems"]]
 ENV = "../../envs/jamming.yaml"
 
-# Numba's on-disk cache can race between parallel jobs; give each run its own.
-os.environ.setdefault("NUMBA_CACHE_DIR", os.path.abspath(".snakemake/numba_cache"))
-# The `jamming` command of the environment snakemake runs in, also when that
-# environment was not activated (a conda env of --sdm conda still comes first).
-os.environ["PATH"] = (
-    os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
-)
-# One BLAS/OpenMP thread per job unless a rule asks for more: jobs already run in
-# parallel, and oversubscribed BLAS threads made small solves ten times slower here.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# Job environment: Numba cache per run, the `jamming` command on PATH, one BLAS thread.
+prepare_job_environment()
 
 # Final targets; each stage's .smk appends what `rule all` must produce.
 ALL_TARGETS = []
-
-
-wildcard_constraints:
-    d=r"\d+",
-    N=r"\d+",
-    seed=r"\d+",
 
 
 def series_files(stage, ext, systems=None):
@@ -58,7 +42,7 @@ def system_files(stage, ext, systems=None):
 
 # Cluster sizing (profiles/slurm, docs/readme/cluster.md): per-job memory and walltime
 # from jamming.cluster, growing with the job's (d, N) and with the retry attempt. Use in
-# a rule as `resources: mem_mb=mem_mb_for("<stage>"), runtime=runtime_for("<stage>")`;
+# every per-series stage: `mem_mb=mem_mb_for("<stage>")`, `runtime=runtime_for("<stage>")`;
 # rules without d/N wildcards are sized for the scene's largest system.
 def _job_system(wildcards):
     if hasattr(wildcards, "d") and hasattr(wildcards, "N"):
@@ -74,16 +58,6 @@ def mem_mb_for(stage):
         return mem_mb(stage, *_job_system(wildcards), attempt=attempt)
 
     return mem_mb_of_job
-
-
-def within_walltime(minutes):
-    """A runtime request capped at the cluster walltime (24 h, JAMMING_MAX_RUNTIME_MIN).
-
-    For stages that checkpoint: a longer series resumes on the retry (profiles/slurm).
-    """
-    from jamming.cluster import max_runtime_minutes
-
-    return int(min(max_runtime_minutes(), max(1, minutes)))
 
 
 def runtime_for(stage):

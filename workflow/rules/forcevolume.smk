@@ -15,8 +15,8 @@ rule forcevolume:
         ENV
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=lambda wildcards: 30 + 2 * config["forcevolume"]["max_delta_z"],
+        mem_mb=mem_mb_for("forcevolume"),
+        runtime=runtime_for("forcevolume"),
     params:
         max_delta_z=config["forcevolume"]["max_delta_z"],
         method=config["forcevolume"]["method"],

@@ -15,8 +15,8 @@ rule localpressure:
         ENV
     threads: 1
     resources:
-        mem_mb=lambda wildcards: 1000 + int(wildcards.N) * int(wildcards.d) // 8,
-        runtime=lambda wildcards: 10 + int(wildcards.N) * int(wildcards.d) // 200,
+        mem_mb=mem_mb_for("localpressure"),
+        runtime=runtime_for("localpressure"),
     params:
         m=config["localpressure"]["m"],
         n_clusters=config["localpressure"]["n_clusters"],

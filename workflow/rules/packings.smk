@@ -13,13 +13,8 @@ rule packings:
         ENV
     threads: 1
     resources:
-        mem_mb=lambda wildcards: 500 + int(wildcards.N) * int(wildcards.d) // 20,
-        # minutes; ~0.1-1 s per step at N = 256 (d = 2, 3) on one core, ~linear in N d
-        runtime=lambda wildcards: 10
-        + int(wildcards.N)
-        * int(wildcards.d)
-        * config["packing"]["n_per_decade"]
-        // 2000,
+        mem_mb=mem_mb_for("packings"),
+        runtime=runtime_for("packings"),
     params:
         P_start=config["packing"]["P_start"],
         P_max=config["packing"]["P_max"],
