@@ -49,7 +49,7 @@ KIND = "rigidity_series"
 # route is faster above (benchmarks/bench_rigidity.py: 17x at 768 columns).
 DENSE_MAX_COLUMNS = 256
 # A singular value of R counts as zero below RANK_RTOL * sigma_max. Measured packings have
-# sigma_min / sigma_max ~ 1e-4..1e-2 (docs/readme/rigidity.md); round-off zeros are
+# sigma_min / sigma_max ~ 1e-4..1e-2 (README.md, rigidity section); round-off zeros are
 # ~1e-15 (dense) and ~1e-15..1e-13 (sparse, |R v| of a Ritz vector).
 RANK_RTOL = 1e-9
 # Extra random columns beyond Delta Z + 1 in the sparse route: they must project to

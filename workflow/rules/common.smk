@@ -40,7 +40,7 @@ def system_files(stage, ext, systems=None):
     return [f"results/{stage}/d{d}/N{n}.{ext}" for d, n in (systems or SYSTEMS)]
 
 
-# Cluster sizing (profiles/slurm, docs/readme/cluster.md): per-job memory and walltime
+# Cluster sizing (profiles/slurm; README "Running on a SLURM cluster"): per-job memory and walltime
 # from jamming.cluster, growing with the job's (d, N) and with the retry attempt. Use in
 # every per-series stage: `mem_mb=mem_mb_for("<stage>")`, `runtime=runtime_for("<stage>")`;
 # rules without d/N wildcards are sized for the scene's largest system.

@@ -4,7 +4,7 @@ Both minus ln P (common to both, so the comparison is visible): the line is
 S_ang(P) + c - ln P, the integral of the scaled measured angoricity; filled points are
 S_fv - ln P = ln V_f - Delta Z ln h_f with the fitted h_f_entropy (mean over series per
 ladder step); open points use h_f from P_c instead (each with its own constant c).
-Definitions: docs/readme/figures.md and ``jamming.scaling``.
+Definitions: README.md ("Fitted constants, figures and the report") and ``jamming.scaling``.
 
 Reads ``entropy_comparison.csv`` and ``summary.csv`` of the scaling stage; fits nothing.
 """
