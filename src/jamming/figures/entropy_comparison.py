@@ -19,6 +19,27 @@ import pandas as pd
 from jamming.figures import style
 
 
+def _zoom_to_force_volumes(ax, ang: pd.DataFrame, points: pd.DataFrame) -> None:
+    """Limit the axes to the pressures where V_f is known: the comparison lives there.
+
+    Beyond them the angoricity integral's bootstrap band grows by orders of magnitude
+    and would flatten the part of the curve that can be compared.
+    """
+    if points.empty:
+        return
+    lo, hi = points["P"].min() / 1.5, points["P"].max() * 1.5
+    ax.set_xlim(lo, hi)
+    inside = ang[(ang["P"] >= lo) & (ang["P"] <= hi)]
+    values = np.concatenate([inside["S_minus_lnP"].to_numpy(float), points["S_minus_lnP"].to_numpy(float)])
+    errors = np.concatenate([np.nan_to_num(inside["S_err"].to_numpy(float)), np.nan_to_num(points["S_err"].to_numpy(float))])
+    finite = np.isfinite(values)
+    if finite.any():
+        low = np.min(values[finite] - errors[finite])
+        high = np.max(values[finite] + errors[finite])
+        pad = 0.1 * max(high - low, 1e-3)
+        ax.set_ylim(low - pad, high + pad)
+
+
 def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
     systems = sorted({(int(d), int(n)) for d, n in zip(curves["d"], curves["N"])})
     if not systems:
@@ -47,10 +68,11 @@ def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
             ax.errorbar(pts["P"], pts["S_minus_lnP"], yerr=np.nan_to_num(pts["S_err"].to_numpy(dtype=float)),
                         ls="", marker=style.marker(N), ms=3, color=c, mfc=face, mew=0.6, elinewidth=0.5, label=label)
         ax.set_xscale("log")
+        _zoom_to_force_volumes(ax, ang, mine[mine["source"] != "angoricity"])
         ax.set_title(f"$d={d}$, $N={N}$", loc="left")
         ax.set_xlabel("$P$")
         ax.set_ylabel(r"$S - \ln P$")
-        ax.legend(frameon=False, loc="upper left")
+        ax.legend(frameon=False, loc="best", fontsize="small")
     for ax in axes[len(systems):]:
         ax.set_visible(False)
     return fig
