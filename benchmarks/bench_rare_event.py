@@ -1,6 +1,6 @@
 """Benchmark of jamming.rare_event on physics-like force cones and closed-form cones.
 
-Physics-like cones (make_problem_F, as in /work/shared/notes/forcevolume-methods.md):
+Physics-like cones (make_problem_F, as in the force-volume methods study summarised in README.md (Force volume)):
 a random k-dim subspace of R^n that contains a positive force vector v0, v0 ~ Exp(1)
 ("exp", pinched cones) or U(0.5, 1.5) ("unif"); A = normalised rows of F = QR([v0, G]).
 There is no closed form, so accuracy is judged by agreement between a default run and

@@ -12,7 +12,7 @@ made cheaply and say so in the CSV (`source` column):
   go first, as on a decompression without re-minimisation. The rank of R is verified on
   every network (``counting_ok``); the contact forces of a pruned network are not
   balanced, so the f* checks are not reported for it.
-- ``goodrich``: the real jammed packings of ../shared/fixtures (N = 64, 128), where the
+- ``goodrich``: the real jammed packings of tests/fixtures (N = 64, 128), where the
   f* checks apply.
 
 Each configuration runs in a fresh subprocess (spawn), which reports wall seconds and
@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-GOODRICH = REPO.parent / "shared" / "fixtures" / "goodrich_packings"
+GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"
 
 
 # --------------------------------------------------------------------------- networks

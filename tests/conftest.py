@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-GOODRICH = SHARED / "fixtures" / "goodrich_packings"
+# External reference packings (Goodrich, via jax-md's test data; see its README).
+GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"
 BIN = Path(sys.executable).parent
 
 os.environ.setdefault("MPLBACKEND", "Agg")

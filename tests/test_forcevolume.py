@@ -30,9 +30,7 @@ from jamming.forcevolume import (
     van_oosterom_strackee,
 )
 
-FIXTURES = Path("/work/shared/fixtures/goodrich_packings")
-if not FIXTURES.exists():  # the repository's copy, where the shared folder is absent
-    FIXTURES = Path(__file__).resolve().parents[1] / "shared" / "fixtures" / "goodrich_packings"
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "goodrich_packings"
 
 
 # ------------------------------------------------------------------------- helpers

@@ -12,9 +12,7 @@ from jamming.potential import (
     energy_and_forces, energy_and_pressure, hessian, mean_particle_volume, packing_fraction,
 )
 
-FIXTURES = Path("/work/shared/fixtures/goodrich_packings")
-if not FIXTURES.exists():
-    FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "goodrich_packings"
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "goodrich_packings"
 
 
 def reference(positions, diameters, box_length, convention="paper"):

@@ -7,7 +7,7 @@ an additive constant (zero here at the lowest pressure that every series reached
 the error bars of the series bootstrap are defined everywhere).
 
 Estimators of one difference (:func:`pair_difference`), measured in
-``/work/shared/notes/angoricity-estimators.md`` and ``benchmarks/bench_angoricity.py``:
+the estimator study summarised in README.md (Angoricity) and ``benchmarks/bench_angoricity.py``:
 
 - ``"logistic"`` (main): two-state logistic regression of the state label on Pi, i.e.
   Bennett's acceptance ratio with the slope left free (the semiparametric density-ratio

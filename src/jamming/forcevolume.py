@@ -6,7 +6,7 @@ states of self stress (k = Delta Z + 1). Equivalently ``V = |S^(k-1)| Prob(C z >
 for z ~ N(0, I_k). Everything is computed and returned in log space, because V_f is
 exponentially small in Delta Z (e^-80 at Delta Z ~ 12 for pinched cones).
 
-Methods (see /work/shared/notes/forcevolume-methods.md for the measurements behind them):
+Methods (see the force-volume methods study summarised in README.md (Force volume) for the measurements behind them):
 
 - ``exact``: the paper's protocol made scalable. Drop zero rows, normalise, find an
   interior direction (LP), reduce to the irredundant constraints (bounding-box screen,

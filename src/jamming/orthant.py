@@ -9,7 +9,7 @@ invertible is the orthant probability of ``Sigma = A A^T``.
 
 Why not ``scipy.stats.multivariate_normal.cdf``: in scipy 1.17 its tolerance is an
 absolute error, so it is wrong by orders of magnitude at P ~ 1e-20 (measured in
-/work/shared/notes/forcevolume-methods.md, table 2e). Minimax tilting has vanishing
+the force-volume methods study summarised in README.md (Force volume), table 2e). Minimax tilting has vanishing
 relative error and gives a deterministic upper bound ``exp(psi*)`` on P for free.
 
 Everything is in log space (P = e^-368 for the Weyl chamber A_100 is routine).
