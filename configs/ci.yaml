@@ -24,3 +24,5 @@ angoricity:
 scaling:
   B_min_PN2: 3
   n_bootstrap: 20
+figures:
+  work_precision: false

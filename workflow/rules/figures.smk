@@ -169,11 +169,44 @@ rule figure_entropy_comparison:
         " --formats {params.formats} > {log} 2>&1"
 
 
-if SCALING_READY:
+# Work-precision charts of the estimators (synthetic and fixture cones / ladders with
+# known answers): the quick modes of the stage benchmarks, about half a minute each.
+rule work_precision:
+    output:
+        chart=in_report(
+            "results/figures/work_precision_{stage}.png",
+            caption="../report/work_precision.rst",
+            category="Benchmarks",
+        ),
+        pdf="results/figures/work_precision_{stage}.pdf",
+        table="results/benchmarks/{stage}.csv",
+    log:
+        "logs/figures/work_precision_{stage}.log",
+    wildcard_constraints:
+        stage="forcevolume|angoricity",
+    conda:
+        ENV
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        script=lambda wildcards: f"{workflow.basedir}/benchmarks/bench_{wildcards.stage}.py",
+        args=lambda wildcards, output: (
+            f"--out {output.table} --figure {output.pdf}"
+            if wildcards.stage == "forcevolume"
+            else "--out results"
+        ),
+    shell:
+        "NUMBA_NUM_THREADS={threads} python {params.script} --quick {params.args} > {log} 2>&1"
+
+
+ALL_TARGETS.extend(
+    f"results/figures/{name}.{fmt}" for name in FIGURE_NAMES for fmt in FIG_FORMATS
+)
+if config["figures"]["work_precision"]:
     ALL_TARGETS.extend(
-        f"results/figures/{name}.{fmt}"
-        for name in FIGURE_NAMES[1:]
-        for fmt in FIG_FORMATS
+        f"results/figures/work_precision_{stage}.{fmt}"
+        for stage in ("forcevolume", "angoricity")
+        for fmt in ("pdf", "png")
     )
-if any(r.is_producer(FIG1_PACKING) for r in workflow.rules):
-    ALL_TARGETS.extend(f"results/figures/fig1_method.{fmt}" for fmt in FIG_FORMATS)

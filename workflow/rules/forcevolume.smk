@@ -35,9 +35,4 @@ rule forcevolume:
         " > {log} 2>&1"
 
 
-# Like the rigidity stage: only a target once the upstream rules exist.
-try:
-    rules.rigidity
-    ALL_TARGETS.extend(series_files("forcevolume", "csv"))
-except WorkflowError:
-    pass
+ALL_TARGETS.extend(series_files("forcevolume", "csv"))

@@ -51,15 +51,4 @@ rule scaling:
         " --fits-out {output.fits} --entropy-out {output.entropy} > {log} 2>&1"
 
 
-# The inputs come from the rigidity, forcevolume and angoricity stages; until their rules
-# are included a dry run of `all` could not plan this one.
-SCALING_READY = all(
-    any(r.is_producer(path) for r in workflow.rules)
-    for path in (
-        series_files("rigidity", "h5")[0],
-        series_files("forcevolume", "csv")[0],
-        system_files("angoricity", "csv")[0],
-    )
-)
-if SCALING_READY:
-    ALL_TARGETS.append("results/tables/summary.csv")
+ALL_TARGETS.append("results/tables/summary.csv")

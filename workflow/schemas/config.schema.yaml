@@ -263,4 +263,10 @@ properties:
         type: array
         items: {type: string, enum: [pdf, png]}
         default: [pdf, png]
+      work_precision:
+        type: boolean
+        default: true
+        description: >
+          Also draw the work-precision charts of the force-volume and angoricity
+          estimators (quick benchmarks, about a minute in all).
 required: [systems]
