@@ -7,6 +7,7 @@ import math
 from jamming import io
 from jamming.angoricity import METHODS, analyze
 from jamming.localpressure import load_samples
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -33,7 +34,7 @@ def register(subparsers) -> None:
                    help="bridge a pair of steps without overlap with the variance estimator"
                         " (recorded in the outputs) instead of stopping with an error")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")
-    p.add_argument("--config-hash", default=None, help="hash of the workflow config")
+    add_config_hash(p)
     p.set_defaults(func=run)
 
 

@@ -8,6 +8,7 @@ Reads a ``rigidity_series`` file (``jamming.rigidity.load_rigidity``), writes th
 from __future__ import annotations
 
 from pathlib import Path
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -37,7 +38,7 @@ def register(subparsers) -> None:
     p.add_argument("--n-runs", type=int, default=4, help="independent rare-event runs (default 4)")
     p.add_argument("--n-particles", type=int, default=1000, help="particles per rare-event run (default 1000)")
     p.add_argument("--no-resume", action="store_true", help="ignore a partial file of an earlier run")
-    p.add_argument("--config-hash", default=None, help="hash of the workflow config (provenance)")
+    add_config_hash(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the series (random streams and provenance)")
     p.set_defaults(func=run)
 

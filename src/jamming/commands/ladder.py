@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 
 from jamming.ladder import ConvergenceError, LadderSettings, run_ladder
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -33,7 +34,7 @@ def register(subparsers) -> None:
     p.add_argument("--stop-delta-z", type=int, default=0, help="low end: stop once Delta Z <= this")
     p.add_argument("--plateau-decades", type=float, default=2.0,
                    help="low end also when the contact network is unchanged over this many decades")
-    p.add_argument("--config-hash", default=None, help="hash of the scene config (provenance)")
+    add_config_hash(p)
     p.set_defaults(func=run)
 
 

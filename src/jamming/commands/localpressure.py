@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from jamming import io
 from jamming.localpressure import sample_packing_series, write_samples
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -25,7 +26,7 @@ def register(subparsers) -> None:
                    help="ladder step whose packing fraction is kappa (default 0 = P_start)")
     p.add_argument("--seed", type=int, default=None,
                    help="seed of the cluster draws (default: the series' seed)")
-    p.add_argument("--config-hash", default=None, help="hash of the workflow config")
+    add_config_hash(p)
     p.set_defaults(func=run)
 
 

@@ -8,6 +8,7 @@ Reads a ``packing_series`` file (``jamming.ladder.load_series``), writes the
 from __future__ import annotations
 
 from pathlib import Path
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -31,7 +32,7 @@ def register(subparsers) -> None:
         help="dense SVD, sparse factorisation, or auto (dense for small R; default)",
     )
     p.add_argument("--no-resume", action="store_true", help="ignore a partial file of an earlier run")
-    p.add_argument("--config-hash", default=None, help="hash of the workflow config (provenance)")
+    add_config_hash(p)
     p.add_argument("--seed", type=int, default=None, help="seed of the series (provenance)")
     p.set_defaults(func=run)
 

@@ -4,6 +4,7 @@ Groups the per-series files by the d<d>/N<N>/seed<seed> of their paths. No scien
 """
 
 from __future__ import annotations
+from jamming.commands import add_config_hash
 
 
 def register(subparsers) -> None:
@@ -22,7 +23,7 @@ def register(subparsers) -> None:
     p.add_argument("--n-bootstrap", type=int, default=200, help="bootstrap replicates over series")
     p.add_argument("--m", type=int, default=None, help="cluster size m (for A/(d m) if the fit lacks it)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
-    p.add_argument("--config-hash", default=None)
+    add_config_hash(p)
     p.add_argument("--out", required=True, help="summary.csv")
     p.add_argument("--fits-out", required=True, help="diagnostics JSON (fit ranges, intervals)")
     p.add_argument("--entropy-out", required=True, help="entropy-comparison curves CSV")
