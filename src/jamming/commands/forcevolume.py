@@ -8,6 +8,7 @@ Reads a ``rigidity_series`` file (``jamming.rigidity.load_rigidity``), writes th
 from __future__ import annotations
 
 from pathlib import Path
+
 from jamming.commands import add_config_hash
 
 

@@ -8,6 +8,7 @@ Reads a ``packing_series`` file (``jamming.ladder.load_series``), writes the
 from __future__ import annotations
 
 from pathlib import Path
+
 from jamming.commands import add_config_hash
 
 

@@ -4,6 +4,7 @@ Groups the per-series files by the d<d>/N<N>/seed<seed> of their paths. No scien
 """
 
 from __future__ import annotations
+
 from jamming.commands import add_config_hash
 
 
