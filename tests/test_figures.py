@@ -259,3 +259,22 @@ def test_fig1_on_a_real_tiny_series(tmp_path):
     paths, wedge = fig1_method.make(series, tmp_path / "fig1_method")
     _check(paths)
     assert 0 < wedge.theta < math.pi
+
+
+def test_saved_figures_carry_provenance(tmp_path):
+    import json
+
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from jamming import __version__
+    from jamming.figures import style
+    from jamming.io import provenance
+
+    fig = plt.figure()
+    fig.add_subplot().plot([0, 1], [0, 1])
+    png, pdf = style.save(fig, tmp_path / "p", formats=("png", "pdf"), record=provenance("cafe", seed=3))[0:2]
+    record = json.loads(Image.open(png).text["jamming_provenance"])
+    assert record["package_version"] == __version__
+    assert record["config_hash"] == "cafe" and record["seed"] == "3"
+    assert b"cafe" in pdf.read_bytes()

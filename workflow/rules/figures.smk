@@ -51,9 +51,11 @@ rule figure_fig1:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
     shell:
         "jamming figure fig1 --packing {input} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 rule figure_fig2:
@@ -72,12 +74,14 @@ rule figure_fig2:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
         d=MAIN["d"],
         N=MAIN["N"],
     shell:
         "jamming figure fig2 --forcevolume {input.forcevolume} --summary {input.summary}"
         " --d {params.d} --N {params.N} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 rule figure_fig3:
@@ -97,11 +101,13 @@ rule figure_fig3:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
         estimator=config["angoricity"]["main_estimator"],
     shell:
         "jamming figure fig3 --angoricity {input.angoricity} --summary {input.summary}"
         " --estimator {params.estimator} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 rule figure_fig4:
@@ -119,9 +125,11 @@ rule figure_fig4:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
     shell:
         "jamming figure fig4 --summary {input.summary} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 rule figure_delta_z_collapse:
@@ -141,10 +149,12 @@ rule figure_delta_z_collapse:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
     shell:
         "jamming figure delta_z_collapse --rigidity {input.rigidity}"
         " --summary {input.summary} --fits {input.fits} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 rule figure_entropy_comparison:
@@ -163,10 +173,12 @@ rule figure_entropy_comparison:
     params:
         stem=lambda w, output: os.path.splitext(output[0])[0],
         formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
     shell:
         "jamming figure entropy_comparison --entropy {input.entropy}"
         " --summary {input.summary} --out {params.stem}"
-        " --formats {params.formats} > {log} 2>&1"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
 
 
 # Work-precision charts of the estimators (synthetic and fixture cones / ladders with

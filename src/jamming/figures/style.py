@@ -117,18 +117,33 @@ def padded_limits(ax, values, log: bool) -> None:
         ax.yaxis.set_major_formatter(ScalarFormatter(useOffset=False))
 
 
-def save(fig, stem: str | Path, formats: Iterable[str] = ("pdf", "png")) -> list[Path]:
-    """Write ``stem.<fmt>`` for every format atomically; returns the paths."""
-    from jamming.io import atomic_path
+#: Provenance record of the figure being drawn; the ``jamming figure`` command sets it
+#: (with the workflow's config hash) before it calls a figure module's ``make``.
+PROVENANCE: dict | None = None
+
+
+def save(fig, stem: str | Path, formats: Iterable[str] = ("pdf", "png"), record=None) -> list[Path]:
+    """Write ``stem.<fmt>`` for every format atomically; returns the paths.
+
+    The provenance record (``record``, else :data:`PROVENANCE`, else a fresh one) goes
+    into the file's metadata: a ``jamming_provenance`` text chunk of the PNG, the
+    ``Subject`` of the PDF, as JSON.
+    """
+    from jamming.io import atomic_path, canonical_json, provenance
 
     stem = Path(stem)
+    text = canonical_json(record or PROVENANCE or provenance())
+    metadata = {
+        "pdf": {"Creator": "jamming", "Subject": text},
+        "png": {"Software": "jamming", "jamming_provenance": text},
+    }
     out = []
     for fmt in formats:
         if fmt not in ("pdf", "png"):
             raise ValueError(f"figure format {fmt!r}: expected 'pdf' or 'png'")
         path = stem.with_name(stem.name + f".{fmt}")
         with atomic_path(path, suffix=f".{fmt}") as tmp:
-            fig.savefig(tmp, format=fmt)
+            fig.savefig(tmp, format=fmt, metadata=metadata[fmt])
         out.append(path)
     plt.close(fig)
     return out
