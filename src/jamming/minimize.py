@@ -139,17 +139,29 @@ def fire_kernel(
             status = 2
             residual = 0.0
             break
-        residual = np.sqrt(_max_force_sq(forces)) / (fsum / n_c)
+        # one pass over F and v: max |F_i|^2, P = F.v, F.F, v.v
+        fmax_sq = 0.0
+        power = 0.0
+        ff = 0.0
+        vv = 0.0
+        for i in range(n):
+            s = 0.0
+            for a in range(d):
+                fa = forces[i, a]
+                va = v[i, a]
+                s += fa * fa
+                power += fa * va
+                vv += va * va
+            ff += s
+            if s > fmax_sq:
+                fmax_sq = s
+        residual = np.sqrt(fmax_sq) / (fsum / n_c)
         if residual <= tolerance:
             status = 0
             break
         if it >= max_iter:
             status = 1
             break
-        power = 0.0
-        for i in range(n):
-            for a in range(d):
-                power += forces[i, a] * v[i, a]
         if power > 0.0:
             n_pos += 1
             n_neg = 0
@@ -170,29 +182,39 @@ def fire_kernel(
                 for a in range(d):
                     x[i, a] -= 0.5 * dt * v[i, a]
                     v[i, a] = 0.0
+        # v <- v + dt F, then (P > 0) v <- (1 - alpha) v + alpha |v|/|F| F, in one pass;
+        # |v + dt F|^2 = v.v + 2 dt P + dt^2 F.F (all terms >= 0 when P > 0)
+        keep = 1.0
+        mix = 0.0
+        if power > 0.0 and ff > 0.0:
+            vv_new = vv + 2.0 * dt * power + dt * dt * ff
+            keep = 1.0 - alpha
+            mix = alpha * np.sqrt(vv_new / ff)
+        vmax_sq = 0.0
         for i in range(n):
+            s = 0.0
             for a in range(d):
-                v[i, a] += dt * forces[i, a]
-        if power > 0.0:
-            vv = 0.0
-            ff = 0.0
-            for i in range(n):
-                for a in range(d):
-                    vv += v[i, a] * v[i, a]
-                    ff += forces[i, a] * forces[i, a]
-            if ff > 0.0:
-                mix = alpha * np.sqrt(vv / ff)
-                for i in range(n):
-                    for a in range(d):
-                        v[i, a] = (1.0 - alpha) * v[i, a] + mix * forces[i, a]
-        vmax = np.sqrt(_max_force_sq(v))
+                w = keep * (v[i, a] + dt * forces[i, a]) + mix * forces[i, a]
+                v[i, a] = w
+                s += w * w
+            if s > vmax_sq:
+                vmax_sq = s
+        vmax = np.sqrt(vmax_sq)
         step = dt
         if vmax * step > dmax:
             step = dmax / vmax
+        # move, tracking the largest displacement since the last Verlet build
+        disp_sq = 0.0
         for i in range(n):
+            s = 0.0
             for a in range(d):
-                x[i, a] += step * v[i, a]
-        if max_displacement_sq(x, xref) > half_skin_sq:
+                xa = x[i, a] + step * v[i, a]
+                x[i, a] = xa
+                dx = xa - xref[i, a]
+                s += dx * dx
+            if s > disp_sq:
+                disp_sq = s
+        if disp_sq > half_skin_sq:
             pairs = build_pairs(x, diameters, box_length, skin)
             xref[:, :] = x
         energy, virial, fsum, n_c = harmonic_forces(x, diameters, box_length, pairs, forces)

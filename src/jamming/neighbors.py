@@ -33,49 +33,73 @@ def _pair_close(positions, diameters, box_length, i, j, skin):
 
 
 @njit(cache=True)
+def _grow(pairs, k, need):
+    cap = pairs.shape[0]
+    while cap < need:
+        cap = 2 * cap + 16
+    bigger = np.empty((cap, 2), dtype=np.int64)
+    bigger[:k] = pairs[:k]
+    return bigger
+
+
+@njit(cache=True)
 def _brute_force_pairs(positions, diameters, box_length, skin):
     n = positions.shape[0]
-    count = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            if _pair_close(positions, diameters, box_length, i, j, skin):
-                count += 1
-    pairs = np.empty((count, 2), dtype=np.int64)
+    # one pass into a growable buffer (doubling), already sorted by (i, j)
+    pairs = np.empty((8 * n + 16, 2), dtype=np.int64)
     k = 0
     for i in range(n):
         for j in range(i + 1, n):
             if _pair_close(positions, diameters, box_length, i, j, skin):
+                if k >= pairs.shape[0]:
+                    pairs = _grow(pairs, k, k + 1)
                 pairs[k, 0] = i
                 pairs[k, 1] = j
                 k += 1
-    return pairs
+    return pairs[:k].copy()
 
 
 @njit(cache=True)
 def _cell_pairs(positions, diameters, box_length, skin, m):
-    """Pairs via a cell list with m >= 3 cells per side (3^d neighbour cells each)."""
+    """Pairs via a cell list with m >= 3 cells per side (3^d neighbour cells each).
+
+    One pass: for each i the partners j > i from its 3^d cells are gathered, sorted
+    (insertion sort; a few dozen at most) and appended, so the list comes out sorted by
+    (i, j) without a global sort and is independent of the cells.
+    """
     n, d = positions.shape
     n_cells = m**d
     cell = np.empty(n, dtype=np.int64)
+    coords = np.empty((n, d), dtype=np.int64)
+    # wrapped copy: separations of wrapped positions need at most one shift by L
+    xw = np.empty((n, d))
+    half = 0.5 * box_length
     for i in range(n):
         c = 0
         stride = 1
         for a in range(d):
             x = positions[i, a] - box_length * np.floor(positions[i, a] / box_length)
+            xw[i, a] = x
             ca = int(x / box_length * m)
             if ca >= m:
                 ca = m - 1
             if ca < 0:
                 ca = 0
+            coords[i, a] = ca
             c += ca * stride
             stride *= m
         cell[i] = c
-    order = np.argsort(cell, kind="mergesort")
+    # counting sort of particles by cell (stable: ascending i within a cell)
     start = np.zeros(n_cells + 1, dtype=np.int64)
     for i in range(n):
         start[cell[i] + 1] += 1
     for c in range(n_cells):
         start[c + 1] += start[c]
+    fill = start[:n_cells].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
     n_off = 3**d
     offsets = np.empty((n_off, d), dtype=np.int64)
     for o in range(n_off):
@@ -83,38 +107,53 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
         for a in range(d):
             offsets[o, a] = rem % 3 - 1
             rem //= 3
-    coords = np.empty(d, dtype=np.int64)
-    # Two passes (count, then fill) keep the kernel free of growable containers.
-    count = 0
-    for pass_ in range(2):
-        if pass_ == 1:
-            pairs = np.empty((count, 2), dtype=np.int64)
-        k = 0
-        for i in range(n):
-            rem = cell[i]
+    pairs = np.empty((8 * n + 16, 2), dtype=np.int64)
+    buf = np.empty(n, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        nb = 0
+        for o in range(n_off):
+            c = 0
+            stride = 1
             for a in range(d):
-                coords[a] = rem % m
-                rem //= m
-            for o in range(n_off):
-                c = 0
-                stride = 1
+                ca = coords[i, a] + offsets[o, a]
+                if ca < 0:
+                    ca += m
+                elif ca >= m:
+                    ca -= m
+                c += ca * stride
+                stride *= m
+            for q in range(start[c], start[c + 1]):
+                j = order[q]
+                if j <= i:
+                    continue
+                cut = 0.5 * (diameters[i] + diameters[j]) + skin
+                cut2 = cut * cut
+                r2 = 0.0
                 for a in range(d):
-                    ca = (coords[a] + offsets[o, a]) % m
-                    c += ca * stride
-                    stride *= m
-                for q in range(start[c], start[c + 1]):
-                    j = order[q]
-                    if j <= i:
-                        continue
-                    if _pair_close(positions, diameters, box_length, i, j, skin):
-                        if pass_ == 1:
-                            pairs[k, 0] = i
-                            pairs[k, 1] = j
-                        k += 1
-        count = k
-    # Sorted by (i, j) so that the list, and every sum over it, is independent of the cells.
-    key = pairs[:, 0] * n + pairs[:, 1]
-    return pairs[np.argsort(key, kind="mergesort")]
+                    dx = xw[j, a] - xw[i, a]
+                    if dx > half:
+                        dx -= box_length
+                    elif dx < -half:
+                        dx += box_length
+                    r2 += dx * dx
+                if r2 < cut2:
+                    buf[nb] = j
+                    nb += 1
+        for p in range(1, nb):
+            v = buf[p]
+            r = p - 1
+            while r >= 0 and buf[r] > v:
+                buf[r + 1] = buf[r]
+                r -= 1
+            buf[r + 1] = v
+        if k + nb > pairs.shape[0]:
+            pairs = _grow(pairs, k, k + nb)
+        for p in range(nb):
+            pairs[k, 0] = i
+            pairs[k, 1] = buf[p]
+            k += 1
+    return pairs[:k].copy()
 
 
 @njit(cache=True)
