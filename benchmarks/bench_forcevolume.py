@@ -82,24 +82,13 @@ def weyl_case(m: int):
 
 
 def goodrich_basis(name: str, i: int):
-    import h5py
-    import scipy.linalg
+    """The SSS basis and Delta Z of one Goodrich packing, from the rigidity stage."""
+    from jamming.io import load_goodrich
+    from jamming.rigidity import analyze
 
-    from jamming.contacts import count_contacts
-
-    with h5py.File(GOODRICH / name) as f:
-        d = 2 if name.startswith("2d") else 3
-        box = f["box"][i].reshape(d, d)
-        pos = f["pos"][i].reshape(-1, d) @ box
-        diam = 2 * f["rad"][i]
-    contacts, stable, count = count_contacts(pos, diam, float(box[0, 0]))
-    index = -np.ones(pos.shape[0], dtype=int)
-    index[stable] = np.arange(stable.sum())
-    R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
-    for q, (a, b) in enumerate(contacts.pairs):
-        R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
-        R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
-    return scipy.linalg.null_space(R.T, rcond=1e-9), count.delta_z
+    packing = load_goodrich(GOODRICH / name, i)
+    result = analyze(packing.positions, packing.diameters, packing.box_length)
+    return result.sss, result.delta_z
 
 
 # ------------------------------------------------------------------------ running

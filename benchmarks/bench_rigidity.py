@@ -115,13 +115,11 @@ def pruned_diameters(positions, diameters, box, target: int) -> np.ndarray:
 
 
 def goodrich_packings():
-    import h5py
+    from jamming.io import load_goodrich
 
     for name in sorted(GOODRICH.glob("*.nc")):
-        with h5py.File(name, "r") as f:
-            d = int(round(math.sqrt(f["box"].shape[1])))
-            box = f["box"][0].reshape(d, d)
-            yield name.stem, f["pos"][0].reshape(-1, d) @ box, 2 * f["rad"][0], float(box[0, 0])
+        packing = load_goodrich(name, 0)
+        yield name.stem, packing.positions, packing.diameters, packing.box_length
 
 
 # --------------------------------------------------------------------------- one measurement

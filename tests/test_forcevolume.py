@@ -8,13 +8,13 @@ import sys
 import types
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 import scipy.linalg
 from scipy.spatial import ConvexHull, QhullError
 from scipy.stats import ortho_group
 
+from jamming.io import load_goodrich
 from jamming import forcevolume as fv
 from jamming.contacts import count_contacts
 from jamming.forcevolume import (
@@ -56,18 +56,14 @@ def log_p_of(result) -> float:
     return result.log_value - log_sphere_area(k)
 
 
-def load_goodrich(name: str, i: int):
-    with h5py.File(FIXTURES / name) as f:
-        d = 2 if name.startswith("2d") else 3
-        box = f["box"][i].reshape(d, d)
-        pos = f["pos"][i].reshape(-1, d) @ box
-        diam = 2 * f["rad"][i]
-    return pos, diam, float(box[0, 0])
+def goodrich(name: str, i: int):
+    packing = load_goodrich(FIXTURES / name, i)
+    return packing.positions, packing.diameters, packing.box_length
 
 
 def sss_basis(name: str, i: int):
     """Orthonormal SSS basis by dense SVD of the rigidity matrix (SCIENCE.md section 3)."""
-    pos, diam, box = load_goodrich(name, i)
+    pos, diam, box = goodrich(name, i)
     contacts, stable, count = count_contacts(pos, diam, box)
     n, d = pos.shape
     index = -np.ones(n, dtype=int)

@@ -107,3 +107,25 @@ def test_atomic_writes_are_readable_by_others_under_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
+
+
+def test_goodrich_reader_checks_the_file(tmp_path, goodrich_dir):
+    from jamming.io import load_goodrich
+
+    packing = load_goodrich(goodrich_dir / "3d_bi_N128_Lp-4.0.nc", 0)
+    assert packing.positions.shape == (128, 3) and packing.diameters.shape == (128,)
+    assert packing.pressure_ohern == pytest.approx(1e-4, rel=0.05)  # the file's name says 1e-4
+    with pytest.raises(FileFormatError, match="not a Goodrich packing file"):
+        foreign = tmp_path / "foreign.nc"
+        with h5py.File(foreign, "w") as f:
+            f["pos"] = np.zeros((1, 6))
+        load_goodrich(foreign, 0)
+    skewed = tmp_path / "skewed.nc"
+    with h5py.File(goodrich_dir / "2d_polyuniform_N64_Lp-4.0.nc") as src, h5py.File(skewed, "w") as f:
+        for key in ("pos", "rad", "Energy", "Stress"):
+            f[key] = src[key][()]
+        box = src["box"][()].copy()
+        box[:, 1] = 0.3  # an off-diagonal term: a sheared box
+        f["box"] = box
+    with pytest.raises(FileFormatError, match="non-cubic box"):
+        load_goodrich(skewed, 0)

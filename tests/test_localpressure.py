@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from jamming.io import load_goodrich
 from jamming import io
 from jamming.localpressure import (
     KIND,
@@ -27,13 +28,8 @@ FILES = ["2d_polyuniform_N64_Lp-1.0.nc", "2d_polyuniform_N64_Lp-4.0.nc",
 
 
 def goodrich(path, i):
-    with h5py.File(path, "r") as f:
-        n = f["rad"].shape[1]
-        d = int(round(np.sqrt(f["box"].shape[1])))
-        box = f["box"][i].reshape(d, d)
-        pos = f["pos"][i].reshape(n, d) @ box
-        p_ohern = -np.trace(f["Stress"][i].reshape(d, d)) / d
-        return pos, 2 * f["rad"][i], float(box[0, 0]), p_ohern
+    packing = load_goodrich(path, i)
+    return packing.positions, packing.diameters, packing.box_length, packing.pressure_ohern
 
 
 def brute_force_moments(pos, diam, L):

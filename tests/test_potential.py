@@ -7,6 +7,7 @@ import h5py
 import numpy as np
 import pytest
 
+from jamming.io import load_goodrich
 from jamming.neighbors import _brute_force_pairs, _cell_pairs, cells_per_side, verlet_pairs
 from jamming.potential import (
     energy_and_forces, energy_and_pressure, hessian, mean_particle_volume, packing_fraction,
@@ -45,24 +46,21 @@ def random_packing(d, n, phi, seed=0):
 def goodrich_cases():
     for path in sorted(FIXTURES.glob("*.nc")):
         with h5py.File(path) as f:
-            data = {k: f[k][()] for k in ("pos", "rad", "box", "Energy", "Stress")}
-        for i in range(data["Energy"].shape[0]):
-            yield path.name, i, data
+            count = f["Energy"].shape[0]
+        for i in range(count):
+            yield path.name, i
 
 
-@pytest.mark.parametrize("name,i,data", list(goodrich_cases()), ids=lambda v: str(v) if not isinstance(v, dict) else "")
-def test_goodrich_energy_and_pressure(name, i, data):
-    d = int(round(np.sqrt(data["box"].shape[1])))
-    box = data["box"][i].reshape(d, d)
-    assert np.allclose(box, np.diag(np.diag(box))) and np.ptp(np.diag(box)) == 0
-    positions = data["pos"][i].reshape(-1, d) @ box
-    diameters = 2 * data["rad"][i]
-    energy, p = energy_and_pressure(positions, diameters, box[0, 0], convention="ohern")
-    p_file = -np.trace(data["Stress"][i].reshape(d, d)) / d
-    assert energy == pytest.approx(data["Energy"][i], rel=1e-12, abs=0)
-    assert p == pytest.approx(p_file, rel=1e-12, abs=0)
+@pytest.mark.parametrize("name,i", list(goodrich_cases()))
+def test_goodrich_energy_and_pressure(name, i):
+    packing = load_goodrich(FIXTURES / name, i)  # refuses a non-cubic box
+    positions, diameters, box_length = packing.positions, packing.diameters, packing.box_length
+    d = positions.shape[1]
+    energy, p = energy_and_pressure(positions, diameters, box_length, convention="ohern")
+    assert energy == pytest.approx(packing.energy_ohern, rel=1e-12, abs=0)
+    assert p == pytest.approx(packing.pressure_ohern, rel=1e-12, abs=0)
     # the paper's P is 2 Vp p_ohern, and its energy has no factor 1/2
-    energy_p, P = energy_and_pressure(positions, diameters, box[0, 0])
+    energy_p, P = energy_and_pressure(positions, diameters, box_length)
     assert energy_p == pytest.approx(2 * energy, rel=1e-14)
     assert P == pytest.approx(2 * mean_particle_volume(diameters, d) * p, rel=1e-14)
 

@@ -11,11 +11,11 @@ from __future__ import annotations
 import itertools
 import math
 
-import h5py
 import numpy as np
 import pandas as pd
 import pytest
 
+from jamming.io import load_goodrich
 from jamming import rigidity as rg
 from jamming.contacts import count_contacts, find_contacts
 from jamming.io import FileFormatError, hdf5_atomic, provenance
@@ -30,12 +30,8 @@ GOODRICH_FILES = [
 
 def goodrich(goodrich_dir, name, index):
     """(positions, diameters, box_length) of one Goodrich packing (README of the fixtures)."""
-    with h5py.File(goodrich_dir / name, "r") as f:
-        d = int(round(math.sqrt(f["box"].shape[1])))
-        box = f["box"][index].reshape(d, d)
-        positions = f["pos"][index].reshape(-1, d) @ box
-        diameters = 2.0 * f["rad"][index]
-    return positions, diameters, float(box[0, 0])
+    packing = load_goodrich(goodrich_dir / name, index)
+    return packing.positions, packing.diameters, packing.box_length
 
 
 def dense_left_kernel(R):
