@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -33,3 +35,30 @@ def test_help_lists_every_stage_command():
 def test_unknown_command_fails():
     run = subprocess.run([str(JAMMING), "no-such-command"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
+
+
+def test_numba_cache_directory_follows_the_sources(tmp_path):
+    """Each version of the package's sources compiles into its own Numba cache, so a
+    cached kernel never links against a stale kernel of another module."""
+    import jamming
+
+    package = Path(jamming.__file__).resolve().parent
+    copy = tmp_path / "src" / "jamming"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    probe = "import os, jamming; print(os.environ['NUMBA_CACHE_DIR'])"
+
+    def cache_dir(**env):
+        run_env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+        run_env.update(PYTHONPATH=str(copy.parent), **env)
+        out = subprocess.run([sys.executable, "-c", probe], env=run_env, capture_output=True, text=True, check=True)
+        return Path(out.stdout.strip())
+
+    first = cache_dir(NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    assert first.parent == tmp_path / "cache" and first.name.startswith("jamming-")
+    # a child process inherits the tagged directory and keeps it (no nesting)
+    assert cache_dir(NUMBA_CACHE_DIR=str(first)) == first
+    (copy / "neighbors.py").write_text((copy / "neighbors.py").read_text() + "\n# edited\n")
+    second = cache_dir(NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    assert second.parent == first.parent and second != first
+    # without NUMBA_CACHE_DIR the package's own __pycache__ holds the tagged directory
+    assert cache_dir().parent == copy / "__pycache__"

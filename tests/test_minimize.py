@@ -54,6 +54,18 @@ def test_newton_beats_fire_alone_and_fire_still_converges():
     assert polished.residual <= 1e-10 and polished.fire_iterations == 0
 
 
+@pytest.mark.parametrize("d,n,phi", [(3, 256, 0.68), (5, 128, 0.34)])
+def test_fire_alone_reaches_its_residual_with_fixed_images_and_in_tiny_boxes(d, n, phi):
+    """d = 3: pair table with one periodic image per pair for a Verlet list's lifetime;
+    d = 5, N = 128: box narrower than 2 (max D + 2 skin), table rebuilt every step."""
+    x, diam, box = random_start(d, n, phi, seed=6)
+    assert (box < 2 * (diam.max() + 2 * 0.3)) == (d == 5)
+    x_fire, its, status, res, _ = fire(x, diam, box, tolerance=1e-8, max_iterations=500_000)
+    assert status == 0 and res <= 1e-8 and its > 100
+    # independent re-evaluation (all pairs, minimum image, stable particles only)
+    assert residual(x_fire, diam, box) <= 1e-8
+
+
 def test_unjammed_state_is_recognised():
     x, diam, box = random_start(3, 64, 0.35, seed=3)
     result = minimize(x, diam, box)

@@ -1,5 +1,6 @@
 """Harmonic energy, forces, pressure and Hessian: Goodrich fixtures, NumPy reference,
-finite differences, invariances; Verlet lists: cell list against brute force."""
+finite differences, invariances; Verlet lists: cell list against brute force; the
+minimiser's pair-table kernel against the NumPy reference."""
 
 from pathlib import Path
 
@@ -8,9 +9,10 @@ import numpy as np
 import pytest
 
 from jamming.io import load_goodrich
-from jamming.neighbors import _brute_force_pairs, _cell_pairs, cells_per_side, verlet_pairs
+from jamming.neighbors import _brute_force_pairs, _cell_pairs, build_pairs, cells_per_side, pair_table, verlet_pairs
 from jamming.potential import (
-    energy_and_forces, energy_and_pressure, hessian, mean_particle_volume, packing_fraction,
+    energy_and_forces, energy_and_pressure, harmonic_forces, hessian, mean_particle_volume, packing_fraction,
+    table_forces,
 )
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "goodrich_packings"
@@ -171,3 +173,60 @@ def test_verlet_list_in_d5_small_box_contains_every_contact():
     _, forces = energy_and_forces(x, diam, box)
     np.testing.assert_allclose(forces, forces_all, atol=1e-12)
     assert np.all(pairs[:, 0] < pairs[:, 1])
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 300, 0.86), (3, 400, 0.66), (4, 300, 0.5), (5, 800, 0.34), (6, 1000, 0.06)])
+def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
+    """The minimiser's kernel (pair table: fixed image per pair, built once) against the
+    all-pairs NumPy reference, on positions moved by up to skin/2 after the build (some
+    lie outside [0, L) from the start; none is re-wrapped)."""
+    x, diam, box = random_packing(d, n, phi, seed=7)
+    rng = np.random.default_rng(8)
+    x += box * rng.integers(-1, 2, size=(n, 1)) * (np.arange(n) % 7 == 0)[:, None]
+    skin = 0.3
+    assert box > 2 * (diam.max() + 2 * skin)  # else FIRE rebuilds the table every step
+    pairs = build_pairs(x, diam, box, skin)
+    table = pair_table(x, diam, box, pairs)
+    step = rng.normal(size=x.shape)
+    step *= 0.49 * skin / np.linalg.norm(step, axis=1, keepdims=True)
+    moved = np.ascontiguousarray(x + step)
+    e_ref, f_ref, fr_ref = reference(moved, diam, box)
+    v = rng.normal(size=x.shape)
+    forces = np.empty_like(x)
+    energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v)
+    assert energy == pytest.approx(e_ref, rel=1e-12)
+    assert virial == pytest.approx(fr_ref, rel=1e-12)
+    np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
+    # the sums FIRE takes from the same pass
+    assert fmax_sq == pytest.approx(np.max(np.sum(f_ref**2, axis=1)), rel=1e-10)
+    assert ff == pytest.approx(np.sum(f_ref**2), rel=1e-10)
+    assert power == pytest.approx(np.sum(f_ref * v), rel=1e-9, abs=1e-12 * np.sqrt(ff * vv))
+    assert vv == pytest.approx(np.sum(v**2), rel=1e-12)
+    assert n_c == harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))[3]
+    # without velocities the last two sums are 0 and the forces are the same
+    again = np.empty_like(x)
+    out = table_forces(moved, *table, again, np.empty((0, d)))
+    np.testing.assert_array_equal(again, forces)
+    assert out[6] == 0.0 and out[7] == 0.0
+
+
+def test_pair_table_rows_images_and_order():
+    x, diam, box = random_packing(2, 200, 0.85, seed=9)
+    x[:10] += box  # outside the box: the shift must take the images into account
+    pairs = build_pairs(x, diam, box, 0.3)
+    row_start, partner, shift, inverse_sigma = pair_table(x, diam, box, pairs)
+    n, d = x.shape
+    assert row_start.dtype == np.uint32 and partner.dtype == np.uint32
+    assert row_start[0] == 0 and row_start[-1] == len(pairs)
+    for i in range(n):
+        lo, hi = int(row_start[i]), int(row_start[i + 1])
+        js = partner[lo:hi].astype(np.int64)
+        # the same partners as the list, nearest (in r / s) first
+        np.testing.assert_array_equal(np.sort(js), pairs[pairs[:, 0] == i, 1])
+        sep = x[js] - x[i] + shift[lo * d:hi * d].reshape(-1, d)
+        minimum = x[js] - x[i]
+        minimum -= box * np.round(minimum / box)
+        np.testing.assert_allclose(sep, minimum, atol=1e-12)
+        np.testing.assert_allclose(inverse_sigma[lo:hi], 2 / (diam[i] + diam[js]))
+        gap = np.sqrt((sep**2).sum(1)) * inverse_sigma[lo:hi]
+        assert np.all(np.diff(gap) >= 0)

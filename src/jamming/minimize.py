@@ -36,8 +36,8 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from jamming.contacts import stable_mask
-from jamming.neighbors import build_pairs, max_displacement_sq
-from jamming.potential import harmonic_forces, hessian_blocks
+from jamming.neighbors import build_pairs, max_displacement_sq, pair_table
+from jamming.potential import harmonic_forces, hessian_blocks, table_forces
 
 LONG = np.longdouble
 
@@ -109,118 +109,147 @@ def _max_force_sq(forces):
     return best
 
 
-@njit(cache=True)
-def fire_kernel(
-    x, diameters, box_length, skin, tolerance, max_iter, dt0, dt_max, dt_min, dmax,
-    n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor,
-):
-    """FIRE 2.0 in place on x. Returns (iterations, status, residual, energy, pair_evals).
+def _make_fire_kernel(dim: int):
+    """The FIRE 2.0 kernel for positions of exactly ``dim`` components.
 
-    status: 0 converged, 1 out of iterations, 2 unjammed (energy below floor), 3 stuck.
-    residual: max |F_i| over all particles / mean contact force.
+    Compiled once per dimension (like jamming.potential.table_forces), so that the
+    loops over components unroll: the passes over the N d arrays were otherwise a
+    quarter of an iteration, each bound by one long floating-point add chain. The sums
+    over F and v that FIRE needs come out of the force kernel itself.
     """
-    n, d = x.shape
-    v = np.zeros_like(x)
-    forces = np.empty_like(x)
-    pairs = build_pairs(x, diameters, box_length, skin)
-    xref = x.copy()
-    half_skin_sq = 0.25 * skin * skin
-    energy, virial, fsum, n_c = harmonic_forces(x, diameters, box_length, pairs, forces)
-    pair_evals = pairs.shape[0]
-    dt = dt0
-    alpha = alpha0
-    n_pos = 0
-    n_neg = 0
-    status = 1
-    residual = np.inf
-    it = 0
-    while True:
-        if n_c == 0 or energy < energy_floor:
-            status = 2
-            residual = 0.0
-            break
-        # one pass over F and v: max |F_i|^2, P = F.v, F.F, v.v
-        fmax_sq = 0.0
-        power = 0.0
-        ff = 0.0
-        vv = 0.0
-        for i in range(n):
-            s = 0.0
-            for a in range(d):
-                fa = forces[i, a]
-                va = v[i, a]
-                s += fa * fa
-                power += fa * va
-                vv += va * va
-            ff += s
-            if s > fmax_sq:
-                fmax_sq = s
-        residual = np.sqrt(fmax_sq) / (fsum / n_c)
-        if residual <= tolerance:
-            status = 0
-            break
-        if it >= max_iter:
-            status = 1
-            break
-        if power > 0.0:
-            n_pos += 1
-            n_neg = 0
-            if n_pos > n_delay:
-                dt = min(dt * f_inc, dt_max)
-                alpha *= f_alpha
-        else:
-            n_pos = 0
-            n_neg += 1
-            if n_neg > n_negative_max:
-                status = 3
+
+    @njit(cache=True, error_model="numpy", fastmath={"contract"})
+    def fire_kernel_dim(
+        x, diameters, box_length, skin, tolerance, max_iter, dt0, dt_max, dt_min, dmax,
+        n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor, rebuild_every_step,
+    ):
+        n = x.shape[0]
+        v = np.zeros_like(x)
+        forces = np.empty_like(x)
+        xf = x.reshape(n * dim)
+        vf = v.reshape(n * dim)
+        forces_flat = forces.reshape(n * dim)
+        pairs = build_pairs(x, diameters, box_length, skin)
+        row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
+        list_builds = 1
+        xref = xf.copy()
+        half_skin_sq = 0.25 * skin * skin
+        energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
+            x, row_start, partner, image_shift, inverse_sigma, forces, v
+        )
+        pair_evals = pairs.shape[0]
+        dt = dt0
+        alpha = alpha0
+        n_pos = 0
+        n_neg = 0
+        status = 1
+        residual = np.inf
+        it = 0
+        while True:
+            if n_c == 0 or energy < energy_floor:
+                status = 2
+                residual = 0.0
                 break
-            if it >= n_delay:
-                if dt * f_dec >= dt_min:
-                    dt *= f_dec
-                alpha = alpha0
+            # max |F_i|^2, P = F.v, F.F and v.v came with the forces
+            residual = np.sqrt(fmax_sq) / (fsum / n_c)
+            if residual <= tolerance:
+                status = 0
+                break
+            if it >= max_iter:
+                status = 1
+                break
+            if power > 0.0:
+                n_pos += 1
+                n_neg = 0
+                if n_pos > n_delay:
+                    dt = min(dt * f_inc, dt_max)
+                    alpha *= f_alpha
+            else:
+                n_pos = 0
+                n_neg += 1
+                if n_neg > n_negative_max:
+                    status = 3
+                    break
+                if it >= n_delay:
+                    if dt * f_dec >= dt_min:
+                        dt *= f_dec
+                    alpha = alpha0
+                for k in range(n * dim):
+                    xf[k] -= 0.5 * dt * vf[k]
+                    vf[k] = 0.0
+            # v <- v + dt F, then (P > 0) v <- (1 - alpha) v + alpha |v|/|F| F, in one pass;
+            # |v + dt F|^2 = v.v + 2 dt P + dt^2 F.F (all terms >= 0 when P > 0)
+            keep = 1.0
+            mix = 0.0
+            if power > 0.0 and ff > 0.0:
+                vv_new = vv + 2.0 * dt * power + dt * dt * ff
+                keep = 1.0 - alpha
+                mix = alpha * np.sqrt(vv_new / ff)
+            # mix and move in one pass with the full step dt; when that moves some particle
+            # further than dmax (early on only) all are taken back to step dmax / vmax
+            vmax_sq = 0.0
+            disp_sq = 0.0
             for i in range(n):
-                for a in range(d):
-                    x[i, a] -= 0.5 * dt * v[i, a]
-                    v[i, a] = 0.0
-        # v <- v + dt F, then (P > 0) v <- (1 - alpha) v + alpha |v|/|F| F, in one pass;
-        # |v + dt F|^2 = v.v + 2 dt P + dt^2 F.F (all terms >= 0 when P > 0)
-        keep = 1.0
-        mix = 0.0
-        if power > 0.0 and ff > 0.0:
-            vv_new = vv + 2.0 * dt * power + dt * dt * ff
-            keep = 1.0 - alpha
-            mix = alpha * np.sqrt(vv_new / ff)
-        vmax_sq = 0.0
-        for i in range(n):
-            s = 0.0
-            for a in range(d):
-                w = keep * (v[i, a] + dt * forces[i, a]) + mix * forces[i, a]
-                v[i, a] = w
-                s += w * w
-            if s > vmax_sq:
-                vmax_sq = s
-        vmax = np.sqrt(vmax_sq)
-        step = dt
-        if vmax * step > dmax:
-            step = dmax / vmax
-        # move, tracking the largest displacement since the last Verlet build
-        disp_sq = 0.0
-        for i in range(n):
-            s = 0.0
-            for a in range(d):
-                xa = x[i, a] + step * v[i, a]
-                x[i, a] = xa
-                dx = xa - xref[i, a]
-                s += dx * dx
-            if s > disp_sq:
-                disp_sq = s
-        if disp_sq > half_skin_sq:
-            pairs = build_pairs(x, diameters, box_length, skin)
-            xref[:, :] = x
-        energy, virial, fsum, n_c = harmonic_forces(x, diameters, box_length, pairs, forces)
-        pair_evals += pairs.shape[0]
-        it += 1
-    return it, status, residual, energy, pair_evals
+                s2 = 0.0
+                m2 = 0.0
+                for a in range(dim):
+                    k = i * dim + a
+                    w = keep * (vf[k] + dt * forces_flat[k]) + mix * forces_flat[k]
+                    vf[k] = w
+                    s2 += w * w
+                    xa = xf[k] + dt * w
+                    xf[k] = xa
+                    dx = xa - xref[k]
+                    m2 += dx * dx
+                if s2 > vmax_sq:
+                    vmax_sq = s2
+                if m2 > disp_sq:
+                    disp_sq = m2
+            vmax = np.sqrt(vmax_sq)
+            if vmax * dt > dmax:
+                back = dt - dmax / vmax
+                disp_sq = 0.0
+                for i in range(n):
+                    m2 = 0.0
+                    for a in range(dim):
+                        k = i * dim + a
+                        xa = xf[k] - back * vf[k]
+                        xf[k] = xa
+                        dx = xa - xref[k]
+                        m2 += dx * dx
+                    if m2 > disp_sq:
+                        disp_sq = m2
+            if disp_sq > half_skin_sq or rebuild_every_step:
+                pairs = build_pairs(x, diameters, box_length, skin)
+                row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
+                list_builds += 1
+                xref[:] = xf
+            energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
+                x, row_start, partner, image_shift, inverse_sigma, forces, v
+            )
+            pair_evals += pairs.shape[0]
+            it += 1
+        return it, status, residual, energy, pair_evals, list_builds
+
+    return fire_kernel_dim
+
+
+FIRE_KERNELS = {dim: _make_fire_kernel(dim) for dim in range(2, 9)}
+
+
+def fire_kernel(x, *args):
+    """FIRE 2.0 in place on x (C-ordered (N, d), 2 <= d <= 8; never re-wrapped, as the
+    pair table's image shifts need).
+
+    Arguments after x: diameters, box_length, skin, tolerance, max_iter, dt0, dt_max,
+    dt_min, dmax, n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor,
+    rebuild_every_step (for boxes too small for a fixed image per pair over a Verlet
+    list's lifetime, L < 2 (max D + 2 skin): the minimum image is then found afresh).
+    Returns (iterations, status, residual, energy, pair_evals, list_builds); status:
+    0 converged, 1 out of iterations, 2 unjammed (energy below floor), 3 stuck; residual:
+    max |F_i| over all particles / mean contact force.
+    """
+    return FIRE_KERNELS[x.shape[1]](x, *args)
 
 
 def fire(positions, diameters, box_length, tolerance: float, max_iterations: int,
@@ -239,11 +268,13 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
     # highest frequency ~ sqrt(k z), z ~ 2d: keep dt_max below the stability limit
     dt0 = params.dt0 * dmin * min(1.0, (3.0 / x.shape[1]) ** 0.5)
     n = x.shape[0]
-    it, status, residual, energy, pair_evals = fire_kernel(
-        x, diameters, float(box_length), skin * dmin, float(tolerance), int(max_iterations),
+    skin = skin * dmin
+    rebuild_every_step = float(box_length) < 2.0 * (float(diameters.max()) + 2.0 * skin)
+    it, status, residual, energy, pair_evals, _ = fire_kernel(
+        x, diameters, float(box_length), skin, float(tolerance), int(max_iterations),
         dt0, params.dt_max_factor * dt0, params.dt_min_factor * dt0, params.dmax * dmin,
         params.n_delay, params.f_inc, params.f_dec, params.alpha0, params.f_alpha,
-        params.n_negative_max, n * 1e-28,
+        params.n_negative_max, n * 1e-28, rebuild_every_step,
     )
     return np.ascontiguousarray(x[inverse]), int(it), int(status), float(residual), int(pair_evals)
 

@@ -10,7 +10,10 @@ Two unit conventions, one switch (SCIENCE.md section 1):
 
 s = (D_i + D_j)/2, minimum-image separations. The Numba kernels work on a pair list
 from :mod:`jamming.neighbors` and always compute the paper convention; the public
-functions convert.
+functions convert. :func:`table_forces` is the minimiser's hot loop: the same forces
+from a :func:`jamming.neighbors.pair_table`, compiled once per dimension so that the
+loops over the d components unroll into registers (2.1-2.9x faster than
+:func:`harmonic_forces` for d = 5..2 at N = 1024).
 
 This module must not move particles or decide what a rattler is.
 """
@@ -21,7 +24,9 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import carray, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from jamming.neighbors import build_pairs
 
@@ -84,6 +89,136 @@ def harmonic_forces(positions, diameters, box_length, pairs, forces):
             forces[j, a] += c * dx[a]
             forces[i, a] -= c * dx[a]
     return energy, virial, fsum, n_contacts
+
+
+@intrinsic
+def _stack_array(typingctx, size):
+    """Pointer to ``size`` float64 on the stack; ``size`` must be a compile-time constant.
+
+    A d-vector there, indexed by unrolled loops, is promoted to registers by LLVM; a
+    heap array (np.empty) is not, and its loads and stores cost ~2x in the pair loop.
+    """
+    if not isinstance(size, types.IntegerLiteral):
+        return None
+
+    def codegen(context, builder, signature, args):
+        count = context.get_constant(types.intp, size.literal_value)
+        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=count)
+
+    return types.CPointer(types.float64)(size), codegen
+
+
+def _make_table_forces(dim: int):
+    """harmonic_forces on a pair table, for positions of exactly ``dim`` components."""
+
+    # contract (FMA) only: ~1.7x here, and no reassociation, so sums keep their order
+    @njit(cache=True, error_model="numpy", boundscheck=False, fastmath={"contract"})
+    def table_forces_dim(x, row_start, partner, image_shift, inverse_sigma, forces, v):
+        # x, forces, v: (N * dim) flat views of C-ordered (N, dim) arrays; v may be empty.
+        # Rows run in ascending i and partners are j > i, so F_i is complete once row i
+        # is done: the minimiser's sums over F and v are taken right there.
+        n = row_start.shape[0] - 1
+        with_velocities = v.shape[0] > 0
+        for k in range(n * dim):
+            forces[k] = 0.0
+        energy = 0.0
+        virial = 0.0
+        fsum = 0.0
+        n_contacts = 0
+        fmax_sq = 0.0
+        ff = 0.0
+        power = 0.0
+        vv = 0.0
+        xi = carray(_stack_array(dim), dim)
+        fi = carray(_stack_array(dim), dim)
+        dx = carray(_stack_array(dim), dim)
+        for i in range(n):
+            for a in range(dim):
+                xi[a] = x[i * dim + a]
+                fi[a] = 0.0
+            for q in range(row_start[i], row_start[i + 1]):
+                j = partner[q]
+                r2 = 0.0
+                for a in range(dim):
+                    t = x[j * dim + a] - xi[a] + image_shift[q * dim + a]
+                    dx[a] = t
+                    r2 += t * t
+                w = inverse_sigma[q]
+                if r2 * w * w >= 1.0:
+                    continue
+                inverse_r = 1.0 / np.sqrt(r2)
+                r = r2 * inverse_r
+                overlap = 1.0 - r * w
+                f = 2.0 * overlap * w
+                energy += overlap * overlap
+                virial += f * r
+                fsum += f
+                n_contacts += 1
+                c = f * inverse_r
+                for a in range(dim):
+                    g = c * dx[a]
+                    forces[j * dim + a] += g
+                    fi[a] -= g
+            s2 = 0.0
+            for a in range(dim):
+                fa = forces[i * dim + a] + fi[a]
+                forces[i * dim + a] = fa
+                s2 += fa * fa
+            if with_velocities:
+                p = 0.0
+                w2 = 0.0
+                for a in range(dim):
+                    va = v[i * dim + a]
+                    p += forces[i * dim + a] * va
+                    w2 += va * va
+                power += p
+                vv += w2
+            ff += s2
+            if s2 > fmax_sq:
+                fmax_sq = s2
+        return energy, virial, fsum, n_contacts, fmax_sq, ff, power, vv
+
+    return table_forces_dim
+
+
+# one compiled kernel per dimension (module globals, so that Numba can cache callers)
+_table_forces_2 = _make_table_forces(2)
+_table_forces_3 = _make_table_forces(3)
+_table_forces_4 = _make_table_forces(4)
+_table_forces_5 = _make_table_forces(5)
+_table_forces_6 = _make_table_forces(6)
+_table_forces_7 = _make_table_forces(7)
+_table_forces_8 = _make_table_forces(8)
+
+
+@njit(cache=True)
+def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities):
+    """harmonic_forces from a pair table (jamming.neighbors.pair_table), 2 <= d <= 8.
+
+    Fills ``forces`` (N, d); returns (U, sum f r, sum f, n_contacts, max_i |F_i|^2,
+    F.F, F.v, v.v), the last two 0 when ``velocities`` is empty (shape (0, d)).
+    All arrays must be C-contiguous.
+    """
+    n, d = positions.shape
+    args = (
+        positions.reshape(n * d), row_start, partner, image_shift, inverse_sigma,
+        forces.reshape(n * d), velocities.reshape(velocities.shape[0] * d),
+    )
+    if d == 2:
+        return _table_forces_2(*args)
+    if d == 3:
+        return _table_forces_3(*args)
+    if d == 4:
+        return _table_forces_4(*args)
+    if d == 5:
+        return _table_forces_5(*args)
+    if d == 6:
+        return _table_forces_6(*args)
+    if d == 7:
+        return _table_forces_7(*args)
+    if d == 8:
+        return _table_forces_8(*args)
+    raise ValueError("table_forces: d must be between 2 and 8")
 
 
 @njit(cache=True)
