@@ -54,14 +54,15 @@ bench-quick: $(STAMP)
 bench: $(STAMP)
 	set -e; for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
 
-# The jax-md peer of the packing benchmark, in its own venv (never part of `make test`).
+# The jax-md peer of the packing benchmark, in its own venv (never part of `make test`):
+# the peer and our FIRE run alternately in one process tree, three times each, and the
+# medians are compared (results/benchmarks/packings_vs_jaxmd.csv and .png).
 PEER_VENV := .venv-jaxmd
 bench-packings-peer: $(STAMP)
 	test -x $(PEER_VENV)/bin/python || $(PYTHON) -m venv $(PEER_VENV)
-	$(PEER_VENV)/bin/python -m pip install --quiet jax==0.12.0.1 jaxlib==0.12.0.1 jax-md==0.2.29
-	$(PEER_VENV)/bin/python benchmarks/peer_jaxmd.py --cases 3:1024 --max-iterations 20000 \
-	  --out results/benchmarks/packings_peer.csv
-	$(BIN)/python benchmarks/bench_packings.py --quick
+	$(PEER_VENV)/bin/python -m pip install --quiet jax==0.10.2 jaxlib==0.10.2 jax-md==0.2.29
+	$(BIN)/python benchmarks/bench_packings.py --quick --only fire,peer \
+	  --peer-python $(PEER_VENV)/bin/python --out results/benchmarks/packings_vs_jaxmd.csv
 
 clean:
 	rm -rf results .snakemake .numba_cache logs

@@ -27,9 +27,9 @@ import pandas as pd
 
 from jamming.io import provenance, write_csv
 from jamming.ladder import LadderSettings, base_box_length, base_diameters, initial_step, next_step
-from jamming.minimize import MinimizeOptions, fire, minimize
-from jamming.neighbors import build_pairs
-from jamming.potential import harmonic_forces
+from jamming.minimize import MinimizeOptions, fire, minimize, spatial_order
+from jamming.neighbors import build_pairs, pair_table
+from jamming.potential import harmonic_forces, table_forces
 
 ROWS: list[dict] = []
 
@@ -46,8 +46,20 @@ def start(d, n, seed=0, above=1.03):
     return rng.uniform(0, L, (n, d)), D, L
 
 
+def median_seconds(call, repeats, inner):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            call()
+        times.append((time.perf_counter() - t0) / inner)
+    return float(np.median(times))
+
+
 def bench_fire_iterations(d, n, iterations, repeats):
-    """Per-iteration cost of FIRE (Verlet list rebuilt inside) and of one force call."""
+    """Per-iteration cost of FIRE from a random start (Verlet list rebuilt inside), and
+    the pair rate of its force kernel on a packing FIRE has relaxed to 1e-4, against
+    the general kernel (harmonic_forces: pair list, minimum image each time) there."""
     x, D, L = start(d, n)
     fire(x, D, L, 1e-30, 10)  # compile
     times = []
@@ -57,20 +69,24 @@ def bench_fire_iterations(d, n, iterations, repeats):
         _, its, _, _, evals = fire(x, D, L, 1e-30, iterations)
         times.append((time.perf_counter() - t0) / its)
     per_it = float(np.median(times))
-    pairs = build_pairs(x, D, L, 0.3 * D.min())
-    forces = np.empty_like(x)
-    harmonic_forces(x, D, L, pairs, forces)
-    t = []
-    for _ in range(max(repeats, 5)):
-        t0 = time.perf_counter()
-        for _ in range(20):
-            harmonic_forces(x, D, L, pairs, forces)
-        t.append((time.perf_counter() - t0) / 20)
-    per_force = float(np.median(t))
+    relaxed, *_ = fire(x, D, L, 1e-4, 200_000)
+    order = spatial_order(relaxed, D, L)  # FIRE works in this order too
+    xs, Ds = np.ascontiguousarray(relaxed[order]), np.ascontiguousarray(D[order])
+    pairs = build_pairs(xs, Ds, L, 0.3 * Ds.min())
+    table = pair_table(xs, Ds, L, pairs)
+    forces = np.empty_like(xs)
+    v = np.zeros_like(xs)
+    table_forces(xs, *table, forces, v, 0.0)
+    harmonic_forces(xs, Ds, L, pairs, forces)
+    inner = max(5, 200_000 // max(len(pairs), 1))
+    per_table = median_seconds(lambda: table_forces(xs, *table, forces, v, 0.0), max(repeats, 5), inner)
+    per_general = median_seconds(lambda: harmonic_forces(xs, Ds, L, pairs, forces), max(repeats, 5), inner)
     record("fire", d, n, "seconds_per_iteration", per_it, "s", repeats)
-    record("fire", d, n, "pairs_in_list", len(pairs), "pairs")
-    record("forces", d, n, "pair_interactions_per_s", len(pairs) / per_force, "1/s", repeats)
-    return per_it, len(pairs) / per_force
+    record("fire", d, n, "pairs_in_list", evals / max(iterations, 1), "pairs")
+    record("forces", d, n, "pair_interactions_per_s", len(pairs) / per_table, "1/s", max(repeats, 5))
+    record("forces", d, n, "pair_interactions_per_s_general_kernel", len(pairs) / per_general, "1/s", max(repeats, 5))
+    record("forces", d, n, "speedup_over_general_kernel", per_general / per_table, "x", max(repeats, 5))
+    return per_it, len(pairs) / per_table
 
 
 def bench_ladder_steps(d, n, n_steps, repeats, n_per_decade=20):
@@ -137,13 +153,14 @@ def roofline():
         pass
     clock_ghz = clock_ghz or 2.5
     a = np.ones(2**24)
+    b = np.zeros_like(a)  # written once before timing: no page faults in the copies
     t = []
     for _ in range(5):
         t0 = time.perf_counter()
-        b = a.copy()
+        np.copyto(b, a)
         t.append(time.perf_counter() - t0)
     bandwidth = 2 * a.nbytes / np.median(t)
-    del b
+    del a, b
     return clock_ghz, bandwidth
 
 
@@ -151,14 +168,15 @@ def pair_ceiling(d, clock_ghz, bandwidth):
     """A simple roofline for one pair interaction on one core.
 
     Compute: the pair loop is scalar (gathers, a branch on r < s), so its ceiling is
-    the scalar FMA throughput, 2 ports x 2 flop = 4 flop/cycle x clock. Flops per pair:
-    per component sub, divide, floor, fma, square-add (minimum image and r^2) plus
-    force accumulation (2 fma), 7 d, and ~12 for sqrt, overlap, force and virial.
-    Memory: 2 d positions + 2 indices per pair when nothing is cached (16 d + 16 bytes).
+    the scalar FMA throughput, 2 ports x 2 flop = 4 flop/cycle x clock. Flops per pair
+    of the pair-table kernel: per component sub, add the image shift, fma into r^2,
+    then multiply by f/r and add to F_j and F_i, 6 d; and ~12 for sqrt, 1/r, overlap,
+    force, energy and virial. Memory when nothing is cached: x_j, the image shift and
+    F_j read and written (32 d bytes), the partner index and 1/s (12 bytes).
     """
-    flops = 7 * d + 12
+    flops = 6 * d + 12
     compute = 4 * clock_ghz * 1e9 / flops
-    memory = bandwidth / (16 * d + 16)
+    memory = bandwidth / (32 * d + 12)
     return min(compute, memory), compute, memory
 
 
@@ -195,30 +213,61 @@ def bench_peak_memory(d, n, timeout):
     record("memory", d, n, "newton_iterations_from_random", info["newton"], "iterations")
 
 
-def bench_peer(peer_csv: Path, repeats):
-    """Against jax-md's FIRE (benchmarks/peer_jaxmd.py, run in its own venv): same start,
-    same stopping rule; our per-iteration time and our time to the same residual."""
-    peer = pd.read_csv(peer_csv, comment="#")
+def run_peer(peer_python: str, d: int, n: int, iterations: int, out: Path) -> dict:
+    """One run of benchmarks/peer_jaxmd.py in its own interpreter (jax-md's venv)."""
+    script = Path(__file__).with_name("peer_jaxmd.py")
+    cmd = [peer_python, str(script), "--cases", f"{d}:{n}", "--max-iterations", str(iterations), "--out", str(out)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    return pd.read_csv(out, comment="#").iloc[0].to_dict()
+
+
+def bench_peer(peer_csv: Path, repeats, peer_python: str | None = None, cases=((3, 1024, 20_000),)):
+    """Against jax-md's FIRE (benchmarks/peer_jaxmd.py): same start, same stopping rule,
+    the same number of iterations; our per-iteration time and our time to the residual.
+
+    With ``peer_python`` (the interpreter of a venv that has jax-md) the peer runs here,
+    alternating with ours, ``repeats`` times each, and the medians are compared; without
+    it the rows of ``peer_csv`` (an earlier peer run) are the baseline.
+    """
+    if peer_python:  # fresh peer runs; the CSV of the last one is kept at peer_csv
+        peer = pd.DataFrame([dict(d=d, N=n, iterations=k, tolerance=1e-10) for d, n, k in cases])
+    else:
+        peer = pd.read_csv(peer_csv, comment="#")
     for row in peer.itertuples():
-        d, n = int(row.d), int(row.N)
-        per_it, _ = bench_fire_iterations(d, n, 2000, repeats)
+        d, n, iterations = int(row.d), int(row.N), int(row.iterations)
         x, D, L = start(d, n, seed=0)
+        fire(x, D, L, 1e-30, 10)  # compile
+        ours, peers, peer_rows = [], [], []
+        for _ in range(repeats):
+            if peer_python:
+                peer_rows.append(run_peer(peer_python, d, n, iterations, peer_csv))
+                peers.append(peer_rows[-1]["seconds_per_iteration"])
+            t0 = time.perf_counter()
+            _, its, _, _, _ = fire(x, D, L, 1e-30, iterations)
+            ours.append((time.perf_counter() - t0) / its)
+        peer_row = peer_rows[-1] if peer_rows else row._asdict()
+        peer_per_it = float(np.median(peers)) if peers else float(row.seconds_per_iteration)
+        tolerance = float(peer_row["tolerance"])
+        per_it = float(np.median(ours))
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            r = minimize(x, D, L, MinimizeOptions(tolerance=float(row.tolerance)))
+            r = minimize(x, D, L, MinimizeOptions(tolerance=tolerance))
             times.append(time.perf_counter() - t0)
-        ours = float(np.median(times))
-        record("peer", d, n, "jaxmd_seconds_per_iteration", row.seconds_per_iteration, "s")
+        to_tolerance = float(np.median(times))
+        same_run = float(bool(peer_python))
+        record("peer", d, n, "peer_measured_in_this_run", same_run, "bool")
+        record("peer", d, n, "iterations_compared", iterations, "iterations")
+        record("peer", d, n, "jaxmd_seconds_per_iteration", peer_per_it, "s", len(peers) or 1)
         record("peer", d, n, "ours_seconds_per_iteration", per_it, "s", repeats)
-        record("peer", d, n, "speedup_per_iteration", row.seconds_per_iteration / per_it, "x", repeats)
-        record("peer", d, n, "jaxmd_seconds_to_tolerance", row.seconds, "s")
-        record("peer", d, n, "jaxmd_reached_tolerance", float(str(row.reached) == "True"), "bool")
-        record("peer", d, n, "jaxmd_residual_reached", row.residual, "1")
-        record("peer", d, n, "ours_seconds_to_tolerance", ours, "s", repeats)
+        record("peer", d, n, "speedup_per_iteration", peer_per_it / per_it, "x", repeats)
+        record("peer", d, n, "jaxmd_seconds_to_tolerance", float(peer_row["seconds"]), "s")
+        record("peer", d, n, "jaxmd_reached_tolerance", float(str(peer_row["reached"]) == "True"), "bool")
+        record("peer", d, n, "jaxmd_residual_reached", float(peer_row["residual"]), "1")
+        record("peer", d, n, "ours_seconds_to_tolerance", to_tolerance, "s", repeats)
         record("peer", d, n, "ours_residual_reached", r.residual, "1")
         # a lower bound when jax-md did not get there within its budget
-        record("peer", d, n, "speedup_to_tolerance", row.seconds / ours, "x", repeats)
+        record("peer", d, n, "speedup_to_tolerance", float(peer_row["seconds"]) / to_tolerance, "x", repeats)
 
 
 def chart(frame, path):
@@ -254,12 +303,21 @@ def main(argv=None):
     parser.add_argument("--out", default="results/benchmarks/packings.csv")
     parser.add_argument("--peer", default=None,
                         help="CSV from benchmarks/peer_jaxmd.py (default: packings_peer.csv beside --out, if present)")
+    parser.add_argument("--peer-python", default=None,
+                        help="interpreter of a venv with jax-md: run the peer here, alternating with ours")
+    parser.add_argument("--peer-cases", default="3:1024:20000", help="d:N:iterations list for --peer-python")
     parser.add_argument("--no-memory", action="store_true", help="skip the N = 4096, d = 5 peak-memory run")
+    parser.add_argument("--only", default=None,
+                        help="comma list of sections to run: fire, ladder, polish, memory, peer (default: all)")
     parser.add_argument("--memory-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.memory_child:
         peak_memory_child(*args.memory_child)
         return 0
+    sections = set(args.only.split(",")) if args.only else {"fire", "ladder", "polish", "memory", "peer"}
+    unknown = sections - {"fire", "ladder", "polish", "memory", "peer"}
+    if unknown:
+        parser.error(f"--only: unknown sections {sorted(unknown)}; expected fire, ladder, polish, memory, peer")
     dims = [2, 3, 4, 5]
     sizes = [64, 256, 1024] if args.quick else [64, 256, 1024, 4096]
     repeats = 3 if args.quick else 5
@@ -272,22 +330,28 @@ def main(argv=None):
         record("roofline", d, 0, "pair_ceiling_per_s", best, "1/s")
         record("roofline", d, 0, "compute_ceiling_per_s", compute, "1/s")
         record("roofline", d, 0, "memory_ceiling_per_s", memory, "1/s")
-        for n in [n for n in sizes if fits(d, n)]:
+        for n in [n for n in sizes if fits(d, n) and "fire" in sections]:
             its = 2000 if n <= 1024 else 500
             _, rate = bench_fire_iterations(d, n, its, repeats)
             # positions of N <= 4096 fit in L2, so the compute side is the one that binds
             record("roofline", d, n, "fraction_of_compute_ceiling", rate / compute, "1")
             record("roofline", d, n, "fraction_of_memory_ceiling", rate / memory, "1")
-    for d in dims:
+    for d in dims if "ladder" in sections else []:
         for n in [n for n in ([64, 256] if args.quick else [64, 256, 1024]) if fits(d, n)]:
             bench_ladder_steps(d, n, 3 if args.quick else 5, 1)
-    for d, n in ([(2, 256), (3, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]):
+    polish_cases = [(2, 256), (3, 256)] if args.quick else [(2, 1024), (3, 1024), (5, 1024)]
+    for d, n in polish_cases if "polish" in sections else []:
         bench_newton_vs_fire(d, n, 1 if args.quick else 3, 100_000 if args.quick else 1_000_000)
-    if not args.no_memory:
+    if not args.no_memory and "memory" in sections:
         bench_peak_memory(5, 4096, timeout=900 if args.quick else 1800)
     peer = Path(args.peer) if args.peer else Path(args.out).with_name("packings_peer.csv")
-    if peer.exists():
-        bench_peer(peer, 1 if args.quick else 3)
+    if "peer" not in sections:
+        pass
+    elif args.peer_python:
+        cases = [tuple(int(v) for v in c.split(":")) for c in args.peer_cases.split(",")]
+        bench_peer(peer, 3, args.peer_python, cases)
+    elif peer.exists():
+        bench_peer(peer, 3)
     else:
         print(f"no peer timings at {peer} (run benchmarks/peer_jaxmd.py in its own venv)")
     record("total", 0, 0, "benchmark_seconds", time.perf_counter() - t_all, "s")

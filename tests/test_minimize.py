@@ -57,7 +57,7 @@ def test_newton_beats_fire_alone_and_fire_still_converges():
 @pytest.mark.parametrize("d,n,phi", [(3, 256, 0.68), (5, 128, 0.34)])
 def test_fire_alone_reaches_its_residual_with_fixed_images_and_in_tiny_boxes(d, n, phi):
     """d = 3: pair table with one periodic image per pair for a Verlet list's lifetime;
-    d = 5, N = 128: box narrower than 2 (max D + 2 skin), table rebuilt every step."""
+    d = 5, N = 128: box narrower than 2 (max D + 2 skin), minimum image per evaluation."""
     x, diam, box = random_start(d, n, phi, seed=6)
     assert (box < 2 * (diam.max() + 2 * 0.3)) == (d == 5)
     x_fire, its, status, res, _ = fire(x, diam, box, tolerance=1e-8, max_iterations=500_000)
@@ -100,3 +100,16 @@ def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
     cg = minimize(x, diam, box)
     assert cg.residual <= 1e-10
     np.testing.assert_allclose(cg.positions + cg.positions_lo, lu.positions + lu.positions_lo, atol=1e-9)
+
+
+def test_kernels_per_dimension_have_names_of_their_own():
+    """Same-named closures got symbols differing only by a per-process counter, so a
+    cached kernel could link against another dimension's (FIRE went astray after a
+    run in another d)."""
+    from jamming import potential
+    from jamming.minimize import FIRE_KERNELS
+
+    names = [k.py_func.__qualname__ for k in FIRE_KERNELS.values()]
+    names += [getattr(potential, f"_table_forces_{d}").py_func.__qualname__ for d in range(2, 9)]
+    assert len(set(names)) == len(names) == 14
+

@@ -184,7 +184,7 @@ def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     rng = np.random.default_rng(8)
     x += box * rng.integers(-1, 2, size=(n, 1)) * (np.arange(n) % 7 == 0)[:, None]
     skin = 0.3
-    assert box > 2 * (diam.max() + 2 * skin)  # else FIRE rebuilds the table every step
+    assert box > 2 * (diam.max() + 2 * skin)  # else FIRE asks for the minimum image afresh
     pairs = build_pairs(x, diam, box, skin)
     table = pair_table(x, diam, box, pairs)
     step = rng.normal(size=x.shape)
@@ -193,7 +193,7 @@ def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     e_ref, f_ref, fr_ref = reference(moved, diam, box)
     v = rng.normal(size=x.shape)
     forces = np.empty_like(x)
-    energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v)
+    energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v, 0.0)
     assert energy == pytest.approx(e_ref, rel=1e-12)
     assert virial == pytest.approx(fr_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
@@ -205,7 +205,7 @@ def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     assert n_c == harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))[3]
     # without velocities the last two sums are 0 and the forces are the same
     again = np.empty_like(x)
-    out = table_forces(moved, *table, again, np.empty((0, d)))
+    out = table_forces(moved, *table, again, np.empty((0, d)), 0.0)
     np.testing.assert_array_equal(again, forces)
     assert out[6] == 0.0 and out[7] == 0.0
 
@@ -230,3 +230,21 @@ def test_pair_table_rows_images_and_order():
         np.testing.assert_allclose(inverse_sigma[lo:hi], 2 / (diam[i] + diam[js]))
         gap = np.sqrt((sep**2).sum(1)) * inverse_sigma[lo:hi]
         assert np.all(np.diff(gap) >= 0)
+
+
+def test_table_forces_with_minimum_image_in_a_narrow_box():
+    """d = 5, L ~ 2.3 < 2 (max D + 2 skin): with box_length given, each evaluation finds
+    the minimum image itself, so moved and re-wrapped positions give the reference."""
+    x, diam, box = random_packing(5, 128, 0.34, seed=10)
+    assert box < 2 * (diam.max() + 0.6)
+    table = pair_table(x, diam, box, build_pairs(x, diam, box, 0.3))
+    rng = np.random.default_rng(11)
+    step = rng.normal(size=x.shape)
+    step *= 0.49 * 0.3 / np.linalg.norm(step, axis=1, keepdims=True)
+    moved = np.ascontiguousarray(np.mod(x + step, box))  # re-wrapped on purpose
+    e_ref, f_ref, fr_ref = reference(moved, diam, box)
+    forces = np.empty_like(x)
+    energy, virial, *_ = table_forces(moved, *table, forces, np.empty((0, 5)), box)
+    assert energy == pytest.approx(e_ref, rel=1e-12)
+    assert virial == pytest.approx(fr_ref, rel=1e-12)
+    np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())

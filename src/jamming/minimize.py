@@ -37,7 +37,7 @@ from numba import njit
 
 from jamming.contacts import stable_mask
 from jamming.neighbors import build_pairs, max_displacement_sq, pair_table
-from jamming.potential import harmonic_forces, hessian_blocks, table_forces
+from jamming.potential import compile_per_dimension, harmonic_forces, hessian_blocks, table_forces
 
 LONG = np.longdouble
 
@@ -118,10 +118,9 @@ def _make_fire_kernel(dim: int):
     over F and v that FIRE needs come out of the force kernel itself.
     """
 
-    @njit(cache=True, error_model="numpy", fastmath={"contract"})
     def fire_kernel_dim(
         x, diameters, box_length, skin, tolerance, max_iter, dt0, dt_max, dt_min, dmax,
-        n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor, rebuild_every_step,
+        n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor, minimum_image_each_step,
     ):
         n = x.shape[0]
         v = np.zeros_like(x)
@@ -134,8 +133,9 @@ def _make_fire_kernel(dim: int):
         list_builds = 1
         xref = xf.copy()
         half_skin_sq = 0.25 * skin * skin
+        image_box = box_length if minimum_image_each_step else 0.0
         energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
-            x, row_start, partner, image_shift, inverse_sigma, forces, v
+            x, row_start, partner, image_shift, inverse_sigma, forces, v, image_box
         )
         pair_evals = pairs.shape[0]
         dt = dt0
@@ -219,19 +219,19 @@ def _make_fire_kernel(dim: int):
                         m2 += dx * dx
                     if m2 > disp_sq:
                         disp_sq = m2
-            if disp_sq > half_skin_sq or rebuild_every_step:
+            if disp_sq > half_skin_sq:
                 pairs = build_pairs(x, diameters, box_length, skin)
                 row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
                 list_builds += 1
                 xref[:] = xf
             energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
-                x, row_start, partner, image_shift, inverse_sigma, forces, v
+                x, row_start, partner, image_shift, inverse_sigma, forces, v, image_box
             )
             pair_evals += pairs.shape[0]
             it += 1
         return it, status, residual, energy, pair_evals, list_builds
 
-    return fire_kernel_dim
+    return compile_per_dimension(fire_kernel_dim, dim)
 
 
 FIRE_KERNELS = {dim: _make_fire_kernel(dim) for dim in range(2, 9)}
@@ -243,8 +243,9 @@ def fire_kernel(x, *args):
 
     Arguments after x: diameters, box_length, skin, tolerance, max_iter, dt0, dt_max,
     dt_min, dmax, n_delay, f_inc, f_dec, alpha0, f_alpha, n_negative_max, energy_floor,
-    rebuild_every_step (for boxes too small for a fixed image per pair over a Verlet
-    list's lifetime, L < 2 (max D + 2 skin): the minimum image is then found afresh).
+    minimum_image_each_step (for boxes too narrow for a fixed image per pair over a
+    Verlet list's lifetime, L < 2 (max D + 2 skin): each evaluation then finds every
+    pair's minimum image afresh).
     Returns (iterations, status, residual, energy, pair_evals, list_builds); status:
     0 converged, 1 out of iterations, 2 unjammed (energy below floor), 3 stuck; residual:
     max |F_i| over all particles / mean contact force.
@@ -269,12 +270,12 @@ def fire(positions, diameters, box_length, tolerance: float, max_iterations: int
     dt0 = params.dt0 * dmin * min(1.0, (3.0 / x.shape[1]) ** 0.5)
     n = x.shape[0]
     skin = skin * dmin
-    rebuild_every_step = float(box_length) < 2.0 * (float(diameters.max()) + 2.0 * skin)
+    minimum_image_each_step = float(box_length) < 2.0 * (float(diameters.max()) + 2.0 * skin)
     it, status, residual, energy, pair_evals, _ = fire_kernel(
         x, diameters, float(box_length), skin, float(tolerance), int(max_iterations),
         dt0, params.dt_max_factor * dt0, params.dt_min_factor * dt0, params.dmax * dmin,
         params.n_delay, params.f_inc, params.f_dec, params.alpha0, params.f_alpha,
-        params.n_negative_max, n * 1e-28, rebuild_every_step,
+        params.n_negative_max, n * 1e-28, minimum_image_each_step,
     )
     return np.ascontiguousarray(x[inverse]), int(it), int(status), float(residual), int(pair_evals)
 

@@ -111,14 +111,15 @@ def _stack_array(typingctx, size):
 def _make_table_forces(dim: int):
     """harmonic_forces on a pair table, for positions of exactly ``dim`` components."""
 
-    # contract (FMA) only: ~1.7x here, and no reassociation, so sums keep their order
-    @njit(cache=True, error_model="numpy", boundscheck=False, fastmath={"contract"})
-    def table_forces_dim(x, row_start, partner, image_shift, inverse_sigma, forces, v):
+    def table_forces_dim(x, row_start, partner, image_shift, inverse_sigma, forces, v, box_length):
         # x, forces, v: (N * dim) flat views of C-ordered (N, dim) arrays; v may be empty.
         # Rows run in ascending i and partners are j > i, so F_i is complete once row i
         # is done: the minimiser's sums over F and v are taken right there.
+        # box_length > 0: minimum image afresh per evaluation instead of image_shift.
         n = row_start.shape[0] - 1
         with_velocities = v.shape[0] > 0
+        minimum_image = box_length > 0.0
+        inverse_box = 1.0 / box_length if minimum_image else 0.0
         for k in range(n * dim):
             forces[k] = 0.0
         energy = 0.0
@@ -139,10 +140,17 @@ def _make_table_forces(dim: int):
             for q in range(row_start[i], row_start[i + 1]):
                 j = partner[q]
                 r2 = 0.0
-                for a in range(dim):
-                    t = x[j * dim + a] - xi[a] + image_shift[q * dim + a]
-                    dx[a] = t
-                    r2 += t * t
+                if minimum_image:
+                    for a in range(dim):
+                        t = x[j * dim + a] - xi[a]
+                        t -= box_length * np.floor(t * inverse_box + 0.5)
+                        dx[a] = t
+                        r2 += t * t
+                else:
+                    for a in range(dim):
+                        t = x[j * dim + a] - xi[a] + image_shift[q * dim + a]
+                        dx[a] = t
+                        r2 += t * t
                 w = inverse_sigma[q]
                 if r2 * w * w >= 1.0:
                     continue
@@ -178,7 +186,22 @@ def _make_table_forces(dim: int):
                 fmax_sq = s2
         return energy, virial, fsum, n_contacts, fmax_sq, ff, power, vv
 
-    return table_forces_dim
+    return compile_per_dimension(table_forces_dim, dim)
+
+
+def compile_per_dimension(function, dim: int):
+    """njit (cached, FMA) a kernel made for one dimension, under a name of its own.
+
+    Closures of one factory share a qualified name, and Numba's symbol names then
+    differ only by a per-process counter: a kernel loaded from the cache could link
+    against another dimension's kernel compiled in this process under the same symbol
+    (seen as FIRE going astray after a run in another d). A name per d rules that out.
+    Only ``contract`` (FMA) of fast-math: ~1.7x in the pair loop, and without
+    reassociation every sum keeps its order.
+    """
+    function.__name__ = f"{function.__name__}_{dim}"
+    function.__qualname__ = f"{function.__qualname__.split('.<locals>.')[0]}_{dim}.{function.__name__}"
+    return njit(cache=True, error_model="numpy", boundscheck=False, fastmath={"contract"})(function)
 
 
 # one compiled kernel per dimension (module globals, so that Numba can cache callers)
@@ -192,17 +215,20 @@ _table_forces_8 = _make_table_forces(8)
 
 
 @njit(cache=True)
-def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities):
+def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities, box_length):
     """harmonic_forces from a pair table (jamming.neighbors.pair_table), 2 <= d <= 8.
 
     Fills ``forces`` (N, d); returns (U, sum f r, sum f, n_contacts, max_i |F_i|^2,
     F.F, F.v, v.v), the last two 0 when ``velocities`` is empty (shape (0, d)).
-    All arrays must be C-contiguous.
+    All arrays must be C-contiguous. ``box_length`` 0 uses the table's fixed images;
+    > 0 finds each pair's minimum image afresh (boxes too narrow for fixed images) and
+    does not read ``image_shift``. (No default: an omitted argument reached the
+    per-d kernels as a different type and gave garbage.)
     """
     n, d = positions.shape
     args = (
         positions.reshape(n * d), row_start, partner, image_shift, inverse_sigma,
-        forces.reshape(n * d), velocities.reshape(velocities.shape[0] * d),
+        forces.reshape(n * d), velocities.reshape(velocities.shape[0] * d), box_length,
     )
     if d == 2:
         return _table_forces_2(*args)
