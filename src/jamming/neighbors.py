@@ -172,58 +172,70 @@ def build_pairs(positions, diameters, box_length, skin):
 
 
 @njit(cache=True)
-def pair_table(positions, diameters, box_length, pairs):
-    """The Verlet list ``pairs`` (sorted by i, i < j) in the form the force kernels read.
-
-    Returns ``(row_start, partner, image_shift, inverse_sigma)``: the partners of i are
-    ``partner[row_start[i]:row_start[i + 1]]``, nearest (in r / s_ij) first (uint32:
-    unsigned indices spare Numba its negative-index checks), ``image_shift[q * d + a]`` is the multiple of L that
-    makes ``x_j - x_i + shift`` the minimum image at build time, and ``inverse_sigma``
-    is 2 / (D_i + D_j). The shift stays the minimum image while no pair separation
-    changes by more than L/2 - (s_ij + skin), i.e. for the Verlet list's lifetime when
-    L > 2 (max s_ij + 2 skin); positions must not be re-wrapped while the table is used.
-    """
+def _rows_by_gap(positions, diameters, box_length, first, second, m):
+    """CSR table of the m pairs (first[q], second[q]), each stored in the row of its
+    smaller index, every row sorted by r / s_ij at build time (see pair_table)."""
     n, d = positions.shape
-    m = pairs.shape[0]
     row_start = np.zeros(n + 1, dtype=np.uint32)
     for q in range(m):
-        row_start[pairs[q, 0] + 1] += 1
+        row_start[min(first[q], second[q]) + 1] += 1
     for i in range(n):
         row_start[i + 1] += row_start[i]
+    fill = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        fill[i] = row_start[i]
     partner = np.empty(m, dtype=np.uint32)
     image_shift = np.empty(m * d)
     inverse_sigma = np.empty(m)
-    inverse_box = 1.0 / box_length
-    gap = np.empty(m)  # r / s_ij at build time, the sort key within a row
+    gap = np.empty(m)  # (r / s_ij)^2 at build time, the sort key within a row
     shift = np.empty(d)
-    for i in range(n):
+    inverse_box = 1.0 / box_length
+    for q in range(m):
+        i = min(first[q], second[q])
+        j = max(first[q], second[q])
+        r2 = 0.0
+        for a in range(d):
+            t = positions[j, a] - positions[i, a]
+            shift[a] = -box_length * np.floor(t * inverse_box + 0.5)
+            r2 += (t + shift[a]) ** 2
+        w = 2.0 / (diameters[i] + diameters[j])
+        key = r2 * w * w
+        # insertion sort by r / s_ij (ties by j): the pairs in contact come first in each
+        # row, so the force kernel's contact test mispredicts about once per row instead
+        # of at random
         lo = np.int64(row_start[i])
-        for q in range(lo, np.int64(row_start[i + 1])):
-            j = pairs[q, 1]
-            r2 = 0.0
+        k = fill[i]
+        fill[i] += 1
+        while k > lo and (gap[k - 1] > key or (gap[k - 1] == key and partner[k - 1] > j)):
+            gap[k] = gap[k - 1]
+            partner[k] = partner[k - 1]
+            inverse_sigma[k] = inverse_sigma[k - 1]
             for a in range(d):
-                t = positions[j, a] - positions[i, a]
-                shift[a] = -box_length * np.floor(t * inverse_box + 0.5)
-                r2 += (t + shift[a]) ** 2
-            w = 2.0 / (diameters[i] + diameters[j])
-            key = r2 * w * w
-            # insertion sort by r / s_ij: the pairs in contact come first in each row, so
-            # the force kernel's contact test mispredicts about once per row instead of
-            # at random (a third of the kernel's time at N = 1024, d = 3)
-            k = q
-            while k > lo and gap[k - 1] > key:
-                gap[k] = gap[k - 1]
-                partner[k] = partner[k - 1]
-                inverse_sigma[k] = inverse_sigma[k - 1]
-                for a in range(d):
-                    image_shift[k * d + a] = image_shift[(k - 1) * d + a]
-                k -= 1
-            gap[k] = key
-            partner[k] = j
-            inverse_sigma[k] = w
-            for a in range(d):
-                image_shift[k * d + a] = shift[a]
+                image_shift[k * d + a] = image_shift[(k - 1) * d + a]
+            k -= 1
+        gap[k] = key
+        partner[k] = j
+        inverse_sigma[k] = w
+        for a in range(d):
+            image_shift[k * d + a] = shift[a]
     return row_start, partner, image_shift, inverse_sigma
+
+
+@njit(cache=True)
+def pair_table(positions, diameters, box_length, pairs):
+    """The Verlet list ``pairs`` (i < j) in the form the force kernels read.
+
+    Returns ``(row_start, partner, image_shift, inverse_sigma)``: the partners of i are
+    ``partner[row_start[i]:row_start[i + 1]]``, nearest (in r / s_ij) first (uint32:
+    unsigned indices spare Numba its negative-index checks), ``image_shift[q * d + a]``
+    is the multiple of L that makes ``x_j - x_i + shift`` the minimum image at build
+    time, and ``inverse_sigma`` is 2 / (D_i + D_j). The shift stays the minimum image
+    while no pair separation changes by more than L/2 - (s_ij + skin), i.e. for the
+    Verlet list's lifetime when L > 2 (max s_ij + 2 skin); positions must not be
+    re-wrapped while the table is used. The table depends on the set of pairs only,
+    not on their order.
+    """
+    return _rows_by_gap(positions, diameters, box_length, pairs[:, 0], pairs[:, 1], pairs.shape[0])
 
 
 @njit(cache=True)
