@@ -242,11 +242,14 @@ def bench_peer(peer_csv: Path, repeats, peer_python: str | None = None, cases=((
             if peer_python:
                 peer_rows.append(run_peer(peer_python, d, n, iterations, peer_csv))
                 peers.append(peer_rows[-1]["seconds_per_iteration"])
+            # over the iterations the peer made (fewer than the budget if it converged)
+            its_peer = int(peer_rows[-1]["iterations"]) if peer_rows else iterations
             t0 = time.perf_counter()
-            _, its, _, _, _ = fire(x, D, L, 1e-30, iterations)
+            _, its, _, _, _ = fire(x, D, L, 1e-30, its_peer)
             ours.append((time.perf_counter() - t0) / its)
         peer_row = peer_rows[-1] if peer_rows else row._asdict()
         peer_per_it = float(np.median(peers)) if peers else float(row.seconds_per_iteration)
+        peer_seconds = float(np.median([r["seconds"] for r in peer_rows] if peer_rows else [row.seconds]))
         tolerance = float(peer_row["tolerance"])
         per_it = float(np.median(ours))
         times = []
@@ -257,17 +260,17 @@ def bench_peer(peer_csv: Path, repeats, peer_python: str | None = None, cases=((
         to_tolerance = float(np.median(times))
         same_run = float(bool(peer_python))
         record("peer", d, n, "peer_measured_in_this_run", same_run, "bool")
-        record("peer", d, n, "iterations_compared", iterations, "iterations")
+        record("peer", d, n, "iterations_compared", its_peer, "iterations")
         record("peer", d, n, "jaxmd_seconds_per_iteration", peer_per_it, "s", len(peers) or 1)
         record("peer", d, n, "ours_seconds_per_iteration", per_it, "s", repeats)
         record("peer", d, n, "speedup_per_iteration", peer_per_it / per_it, "x", repeats)
-        record("peer", d, n, "jaxmd_seconds_to_tolerance", float(peer_row["seconds"]), "s")
+        record("peer", d, n, "jaxmd_seconds_to_tolerance", peer_seconds, "s", len(peer_rows) or 1)
         record("peer", d, n, "jaxmd_reached_tolerance", float(str(peer_row["reached"]) == "True"), "bool")
         record("peer", d, n, "jaxmd_residual_reached", float(peer_row["residual"]), "1")
         record("peer", d, n, "ours_seconds_to_tolerance", to_tolerance, "s", repeats)
         record("peer", d, n, "ours_residual_reached", r.residual, "1")
         # a lower bound when jax-md did not get there within its budget
-        record("peer", d, n, "speedup_to_tolerance", float(peer_row["seconds"]) / to_tolerance, "x", repeats)
+        record("peer", d, n, "speedup_to_tolerance", peer_seconds / to_tolerance, "x", repeats)
 
 
 def chart(frame, path):

@@ -190,24 +190,25 @@ def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     step = rng.normal(size=x.shape)
     step *= 0.49 * skin / np.linalg.norm(step, axis=1, keepdims=True)
     moved = np.ascontiguousarray(x + step)
-    e_ref, f_ref, fr_ref = reference(moved, diam, box)
+    e_ref, f_ref, _ = reference(moved, diam, box)
     v = rng.normal(size=x.shape)
     forces = np.empty_like(x)
-    energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v, 0.0)
+    energy, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v, 0.0)
     assert energy == pytest.approx(e_ref, rel=1e-12)
-    assert virial == pytest.approx(fr_ref, rel=1e-12)
+    _, _, fsum_ref, n_ref = harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))
+    assert fsum == pytest.approx(fsum_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
     # the sums FIRE takes from the same pass
     assert fmax_sq == pytest.approx(np.max(np.sum(f_ref**2, axis=1)), rel=1e-10)
     assert ff == pytest.approx(np.sum(f_ref**2), rel=1e-10)
     assert power == pytest.approx(np.sum(f_ref * v), rel=1e-9, abs=1e-12 * np.sqrt(ff * vv))
     assert vv == pytest.approx(np.sum(v**2), rel=1e-12)
-    assert n_c == harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))[3]
+    assert n_c == n_ref
     # without velocities the last two sums are 0 and the forces are the same
     again = np.empty_like(x)
     out = table_forces(moved, *table, again, np.empty((0, d)), 0.0)
     np.testing.assert_array_equal(again, forces)
-    assert out[6] == 0.0 and out[7] == 0.0
+    assert out[5] == 0.0 and out[6] == 0.0
 
 
 def test_pair_table_rows_images_and_order():
@@ -242,9 +243,10 @@ def test_table_forces_with_minimum_image_in_a_narrow_box():
     step = rng.normal(size=x.shape)
     step *= 0.49 * 0.3 / np.linalg.norm(step, axis=1, keepdims=True)
     moved = np.ascontiguousarray(np.mod(x + step, box))  # re-wrapped on purpose
-    e_ref, f_ref, fr_ref = reference(moved, diam, box)
+    e_ref, f_ref, _ = reference(moved, diam, box)
     forces = np.empty_like(x)
-    energy, virial, *_ = table_forces(moved, *table, forces, np.empty((0, 5)), box)
+    energy, fsum, *_ = table_forces(moved, *table, forces, np.empty((0, 5)), box)
     assert energy == pytest.approx(e_ref, rel=1e-12)
-    assert virial == pytest.approx(fr_ref, rel=1e-12)
+    _, _, fsum_ref, _ = harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))
+    assert fsum == pytest.approx(fsum_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())

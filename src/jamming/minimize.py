@@ -134,7 +134,7 @@ def _make_fire_kernel(dim: int):
         xref = xf.copy()
         half_skin_sq = 0.25 * skin * skin
         image_box = box_length if minimum_image_each_step else 0.0
-        energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
+        energy, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
             x, row_start, partner, image_shift, inverse_sigma, forces, v, image_box
         )
         pair_evals = pairs.shape[0]
@@ -224,7 +224,7 @@ def _make_fire_kernel(dim: int):
                 row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
                 list_builds += 1
                 xref[:] = xf
-            energy, virial, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
+            energy, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
                 x, row_start, partner, image_shift, inverse_sigma, forces, v, image_box
             )
             pair_evals += pairs.shape[0]

@@ -71,7 +71,6 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
     n, d = positions.shape
     n_cells = m**d
     cell = np.empty(n, dtype=np.int64)
-    coords = np.empty((n, d), dtype=np.int64)
     # wrapped copy: separations of wrapped positions need at most one shift by L
     xw = np.empty((n, d))
     half = 0.5 * box_length
@@ -86,7 +85,6 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
                 ca = m - 1
             if ca < 0:
                 ca = 0
-            coords[i, a] = ca
             c += ca * stride
             stride *= m
         cell[i] = c
@@ -108,26 +106,41 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
         for a in range(d):
             offsets[o, a] = rem % 3 - 1
             rem //= 3
+    # the 3^d neighbour cells of every cell, once (not once per particle)
+    around = np.empty((n_cells, n_off), dtype=np.int64)
+    cc = np.empty(d, dtype=np.int64)
+    for c in range(n_cells):
+        rem = c
+        for a in range(d):
+            cc[a] = rem % m
+            rem //= m
+        for o in range(n_off):
+            other = 0
+            stride = 1
+            for a in range(d):
+                ca = cc[a] + offsets[o, a]
+                if ca < 0:
+                    ca += m
+                elif ca >= m:
+                    ca -= m
+                other += ca * stride
+                stride *= m
+            around[c, o] = other
     pairs = np.empty((8 * n + 16, 2), dtype=np.int64)
     buf = np.empty(n, dtype=np.int64)
     k = 0
     for i in range(n):
         nb = 0
+        ci = cell[i]
         for o in range(n_off):
-            c = 0
-            stride = 1
-            for a in range(d):
-                ca = coords[i, a] + offsets[o, a]
-                if ca < 0:
-                    ca += m
-                elif ca >= m:
-                    ca -= m
-                c += ca * stride
-                stride *= m
-            for q in range(start[c], start[c + 1]):
+            c = around[ci, o]
+            # members of a cell are in ascending order: skip to the first j > i
+            q = start[c]
+            end = start[c + 1]
+            while q < end and order[q] <= i:
+                q += 1
+            for q in range(q, end):
                 j = order[q]
-                if j <= i:
-                    continue
                 cut = 0.5 * (diameters[i] + diameters[j]) + skin
                 cut2 = cut * cut
                 r2 = 0.0

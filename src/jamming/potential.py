@@ -123,8 +123,7 @@ def _make_table_forces(dim: int):
         for k in range(n * dim):
             forces[k] = 0.0
         energy = 0.0
-        virial = 0.0
-        fsum = 0.0
+        fsum = 0.0  # of overlap * w; the sum of f is twice that
         n_contacts = 0
         fmax_sq = 0.0
         ff = 0.0
@@ -154,15 +153,14 @@ def _make_table_forces(dim: int):
                 w = inverse_sigma[q]
                 if r2 * w * w >= 1.0:
                     continue
+                # f / r = 2 w (1 / r - w): one product fewer than f * (1 / r), and the
+                # same rounding class as overlap = 1 - r w (both cancel at small overlap)
                 inverse_r = 1.0 / np.sqrt(r2)
-                r = r2 * inverse_r
-                overlap = 1.0 - r * w
-                f = 2.0 * overlap * w
+                overlap = 1.0 - r2 * inverse_r * w
                 energy += overlap * overlap
-                virial += f * r
-                fsum += f
+                fsum += overlap * w
                 n_contacts += 1
-                c = f * inverse_r
+                c = 2.0 * w * (inverse_r - w)
                 for a in range(dim):
                     g = c * dx[a]
                     forces[j * dim + a] += g
@@ -184,7 +182,7 @@ def _make_table_forces(dim: int):
             ff += s2
             if s2 > fmax_sq:
                 fmax_sq = s2
-        return energy, virial, fsum, n_contacts, fmax_sq, ff, power, vv
+        return energy, 2.0 * fsum, n_contacts, fmax_sq, ff, power, vv
 
     return compile_per_dimension(table_forces_dim, dim)
 
@@ -218,8 +216,9 @@ _table_forces_8 = _make_table_forces(8)
 def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities, box_length):
     """harmonic_forces from a pair table (jamming.neighbors.pair_table), 2 <= d <= 8.
 
-    Fills ``forces`` (N, d); returns (U, sum f r, sum f, n_contacts, max_i |F_i|^2,
-    F.F, F.v, v.v), the last two 0 when ``velocities`` is empty (shape (0, d)).
+    Fills ``forces`` (N, d); returns (U, sum f, n_contacts, max_i |F_i|^2, F.F, F.v,
+    v.v), the last two 0 when ``velocities`` is empty (shape (0, d)). No virial: the
+    minimiser does not need it (harmonic_forces has it).
     All arrays must be C-contiguous. ``box_length`` 0 uses the table's fixed images;
     > 0 finds each pair's minimum image afresh (boxes too narrow for fixed images) and
     does not read ``image_shift``. (No default: an omitted argument reached the
