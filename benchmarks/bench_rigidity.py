@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jamming.contacts import shrink_to_delta_z
+
 REPO = Path(__file__).resolve().parents[1]
 GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"
 
@@ -95,23 +97,6 @@ def minimised_packing(d: int, n: int, seed: int, cache: Path):
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(path, positions=positions, box=box)
     return positions, diameters, box
-
-
-def pruned_diameters(positions, diameters, box, target: int) -> np.ndarray:
-    """Diameters scaled by one common factor so that the stable network has Delta Z = target."""
-    from jamming.contacts import count_contacts
-
-    lo, hi = 0.8, 1.0
-    for _ in range(100):
-        c = 0.5 * (lo + hi)
-        _, _, count = count_contacts(positions, c * diameters, box)
-        if count.delta_z > target:
-            hi = c
-        elif count.delta_z < target:
-            lo = c
-        else:
-            return c * diameters
-    raise RuntimeError(f"Delta Z = {target} not reachable by shrinking (d={positions.shape[1]}, N={len(positions)})")
 
 
 def goodrich_packings():
@@ -237,8 +222,8 @@ def main(argv=None) -> int:
         diameters = None
         for attempt in (target, 2 * target, 4 * target, 8 * target):
             try:
-                trial = pruned_diameters(positions, base, box, attempt)
-            except RuntimeError as exc:
+                trial = shrink_to_delta_z(positions, base, box, attempt, lowest=0.8)
+            except ValueError as exc:
                 print(f"skip d={d} N={n} dZ={attempt}: {exc}", flush=True)
                 continue
             if rg.analyze(positions, trial, box, basis=False, method="sparse").counting_ok:

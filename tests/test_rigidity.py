@@ -17,7 +17,7 @@ import pytest
 
 from jamming.io import load_goodrich
 from jamming import rigidity as rg
-from jamming.contacts import count_contacts, find_contacts
+from jamming.contacts import count_contacts, find_contacts, shrink_to_delta_z
 from jamming.io import FileFormatError, hdf5_atomic, provenance
 
 GOODRICH_FILES = [
@@ -53,21 +53,6 @@ def fcc(n, diameter_factor=1.01):
     cells = np.array(list(itertools.product(range(n), repeat=3)), dtype=float)
     positions = ((cells[:, None, :] + basis[None]) * a).reshape(-1, 3)
     return positions, np.full(len(positions), diameter_factor), n * a
-
-
-def pruned(positions, diameters, box_length, target):
-    """Shrink all diameters (positions fixed) until Delta Z = target: drops the weakest contacts."""
-    lo, hi = 0.5, 1.0
-    for _ in range(80):
-        c = 0.5 * (lo + hi)
-        _, _, count = count_contacts(positions, c * diameters, box_length)
-        if count.delta_z > target:
-            hi = c
-        elif count.delta_z < target:
-            lo = c
-        else:
-            return c * diameters
-    raise AssertionError(f"could not reach Delta Z = {target}")
 
 
 # --------------------------------------------------------------------------- hand-built frameworks
@@ -255,11 +240,27 @@ def test_sparse_matches_dense(goodrich_dir, name, index):
     assert sparse.checks["kernel_margin_ratio"] < 1e-12
 
 
+def test_shrink_to_delta_z_hits_the_target_or_says_why(goodrich_dir):
+    positions, diameters, box = goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 2)
+    full = count_contacts(positions, diameters, box)[2].delta_z
+    for target in (full, 40, 6):
+        small = shrink_to_delta_z(positions, diameters, box, target)
+        ratio = small / diameters
+        assert np.ptp(ratio) < 1e-15 and ratio[0] <= 1.0
+        assert count_contacts(positions, small, box)[2].delta_z == target
+    with pytest.raises(ValueError, match=rf"target Delta Z = {full + 1} must be in \[0, {full}\]"):
+        shrink_to_delta_z(positions, diameters, box, full + 1)
+    with pytest.raises(ValueError, match="must be in"):
+        shrink_to_delta_z(positions, diameters, box, -1)
+    with pytest.raises(ValueError, match="not reached by shrinking"):  # the bracket is too narrow
+        shrink_to_delta_z(positions, diameters, box, 0, lowest=0.9999999)
+
+
 def test_sparse_matches_dense_on_a_pruned_near_isostatic_network(goodrich_dir):
     # Drop the weakest contacts of a p = 1e-1 packing down to Delta Z = 6 (a jammed-like
     # network, not force balanced): the sparse basis must still be ker(R^T).
     positions, diameters, box = goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 2)
-    small = pruned(positions, diameters, box, 6)
+    small = shrink_to_delta_z(positions, diameters, box, 6)
     dense = rg.analyze(positions, small, box, method="dense")
     sparse = rg.analyze(positions, small, box, method="sparse")
     assert dense.delta_z == sparse.delta_z == 6

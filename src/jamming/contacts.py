@@ -148,3 +148,33 @@ def count_contacts(positions, diameters, box_length) -> tuple[Contacts, np.ndarr
     n_min = d * (n_stable - 1) + 1 if n_stable > 0 else 0
     count = ContactCount(n_stable, kept.n_contacts, n_min, kept.n_contacts - n_min)
     return kept, stable, count
+
+
+def shrink_to_delta_z(positions, diameters, box_length, target: int, lowest: float = 0.5) -> np.ndarray:
+    """Diameters times one common factor in [lowest, 1] (positions fixed) for which the
+    stable network has Delta Z = target: the weakest contacts go first.
+
+    A way to make test and benchmark networks of a chosen Delta Z from one packing
+    (they are not force balanced). Bisection on the factor; Delta Z changes in steps,
+    so a target that is skipped (two contacts opening at once, rattlers cascading) or
+    out of range raises ValueError naming it.
+    """
+    _, _, count = count_contacts(positions, diameters, box_length)
+    if not 0 <= target <= count.delta_z:
+        raise ValueError(f"target Delta Z = {target} must be in [0, {count.delta_z}] (the unshrunk network's)")
+    if count.delta_z == target:
+        return np.asarray(diameters, dtype=np.float64).copy()
+    lo, hi = lowest, 1.0
+    for _ in range(100):
+        c = 0.5 * (lo + hi)
+        _, _, count = count_contacts(positions, c * diameters, box_length)
+        if count.delta_z > target:
+            hi = c
+        elif count.delta_z < target:
+            lo = c
+        else:
+            return c * np.asarray(diameters, dtype=np.float64)
+    raise ValueError(
+        f"Delta Z = {target} is not reached by shrinking the diameters by a factor in"
+        f" [{lowest}, 1] (d = {np.shape(positions)[1]}, N = {len(positions)}): it is skipped"
+    )
