@@ -5,7 +5,8 @@ delay 20, dt growth 1.1, shrink 0.5, alpha0 0.25, alpha shrink 0.99, dt_min = 0.
 half step back on P = F.v <= 0, semi-implicit Euler, max step dmax; but dt_max = 3 dt_0,
 not 10: with dt_0 = 0.1 diameters (sqrt(3/d) in d > 3) a 10x dt_max exceeds the
 stability limit of the stiffest contacts, and near jamming that made FIRE 10-30x slower
-in our measurements) runs in one Numba kernel, Verlet list rebuilt inside, to a loose relative
+in our measurements) runs in one Numba kernel per dimension, Verlet list and pair table
+rebuilt inside (forces from jamming.potential.table_forces), to a loose relative
 residual. Newton polish then solves H dx = F on the sparse Hessian of the current
 contact network (one stable particle pinned, so the d global translations are gone),
 re-finds contacts after every step, and stops when
@@ -208,17 +209,9 @@ def _make_fire_kernel(dim: int):
             vmax = np.sqrt(vmax_sq)
             if vmax * dt > dmax:
                 back = dt - dmax / vmax
-                disp_sq = 0.0
-                for i in range(n):
-                    m2 = 0.0
-                    for a in range(dim):
-                        k = i * dim + a
-                        xa = xf[k] - back * vf[k]
-                        xf[k] = xa
-                        dx = xa - xref[k]
-                        m2 += dx * dx
-                    if m2 > disp_sq:
-                        disp_sq = m2
+                for k in range(n * dim):
+                    xf[k] -= back * vf[k]
+                disp_sq = max_displacement_sq(x, xref.reshape(n, dim))
             if disp_sq > half_skin_sq:
                 pairs = build_pairs(x, diameters, box_length, skin)
                 row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
