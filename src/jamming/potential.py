@@ -12,8 +12,8 @@ s = (D_i + D_j)/2, minimum-image separations. The Numba kernels work on a pair l
 from :mod:`jamming.neighbors` and always compute the paper convention; the public
 functions convert. :func:`table_forces` is the minimiser's hot loop: the same forces
 from a :func:`jamming.neighbors.pair_table`, compiled once per dimension so that the
-loops over the d components unroll into registers (2.1-2.9x faster than
-:func:`harmonic_forces` for d = 5..2 at N = 1024).
+loops over the d components unroll into registers (1.7-4.4x faster than
+:func:`harmonic_forces`, results/benchmarks/packings.csv).
 
 This module must not move particles or decide what a rattler is.
 """
@@ -221,8 +221,7 @@ def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forc
     minimiser does not need it (harmonic_forces has it).
     All arrays must be C-contiguous. ``box_length`` 0 uses the table's fixed images;
     > 0 finds each pair's minimum image afresh (boxes too narrow for fixed images) and
-    does not read ``image_shift``. (No default: an omitted argument reached the
-    per-d kernels as a different type and gave garbage.)
+    does not read ``image_shift``.
     """
     n, d = positions.shape
     args = (
