@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from jamming.io import load_goodrich
-from jamming.neighbors import _brute_force_pairs, _cell_pairs, build_pairs, cells_per_side, pair_table, verlet_pairs
+from jamming.neighbors import (
+    _brute_force_pairs, _cell_pairs, build_pairs, cells_per_side, pair_table, two_largest_displacements_sq, verlet_pairs,
+)
 from jamming.potential import (
     energy_and_forces, energy_and_pressure, harmonic_forces, hessian, mean_particle_volume, packing_fraction,
     table_forces,
@@ -250,3 +252,19 @@ def test_table_forces_with_minimum_image_in_a_narrow_box():
     _, _, fsum_ref, _ = harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))
     assert fsum == pytest.approx(fsum_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
+
+
+def test_two_largest_displacements_and_the_list_they_keep_complete():
+    x, diam, box = random_packing(3, 400, 0.66, seed=12)
+    rng = np.random.default_rng(13)
+    moved = x + rng.normal(scale=0.02, size=x.shape)
+    first, second = two_largest_displacements_sq(moved, x)
+    sq = np.sort(np.sum((moved - x) ** 2, axis=1))
+    np.testing.assert_allclose([first, second], [sq[-1], sq[-2]], rtol=1e-14)
+    # moves with sqrt(first) + sqrt(second) < skin keep every contact in the old list
+    skin = 0.3
+    scale = 0.99 * skin / (np.sqrt(first) + np.sqrt(second))
+    moved = x + scale * (moved - x)
+    old = {tuple(p) for p in build_pairs(x, diam, box, skin)}
+    new = {tuple(p) for p in build_pairs(moved, diam, box, 0.0)}
+    assert new <= old and len(new) > 0

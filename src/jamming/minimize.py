@@ -37,7 +37,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from jamming.contacts import stable_mask
-from jamming.neighbors import build_pairs, max_displacement_sq, pair_table
+from jamming.neighbors import build_pairs, max_displacement_sq, pair_table, two_largest_displacements_sq
 from jamming.potential import compile_per_dimension, harmonic_forces, hessian_blocks, table_forces
 
 LONG = np.longdouble
@@ -133,7 +133,6 @@ def _make_fire_kernel(dim: int):
         row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
         list_builds = 1
         xref = xf.copy()
-        half_skin_sq = 0.25 * skin * skin
         image_box = box_length if minimum_image_each_step else 0.0
         energy, fsum, n_c, fmax_sq, ff, power, vv = table_forces(
             x, row_start, partner, image_shift, inverse_sigma, forces, v, image_box
@@ -189,7 +188,8 @@ def _make_fire_kernel(dim: int):
             # mix and move in one pass with the full step dt; when that moves some particle
             # further than dmax (early on only) all are taken back to step dmax / vmax
             vmax_sq = 0.0
-            disp_sq = 0.0
+            disp_sq = 0.0  # the largest squared displacement since the Verlet build
+            disp2_sq = 0.0  # the second largest
             for i in range(n):
                 s2 = 0.0
                 m2 = 0.0
@@ -204,15 +204,21 @@ def _make_fire_kernel(dim: int):
                     m2 += dx * dx
                 if s2 > vmax_sq:
                     vmax_sq = s2
-                if m2 > disp_sq:
-                    disp_sq = m2
+                if m2 > disp2_sq:
+                    if m2 > disp_sq:
+                        disp2_sq = disp_sq
+                        disp_sq = m2
+                    else:
+                        disp2_sq = m2
             vmax = np.sqrt(vmax_sq)
             if vmax * dt > dmax:
                 back = dt - dmax / vmax
                 for k in range(n * dim):
                     xf[k] -= back * vf[k]
-                disp_sq = max_displacement_sq(x, xref.reshape(n, dim))
-            if disp_sq > half_skin_sq:
+                disp_sq, disp2_sq = two_largest_displacements_sq(x, xref.reshape(n, dim))
+            # a pair's separation has changed by at most the sum of its two particles'
+            # displacements, so the list holds while the two largest add up to < skin
+            if np.sqrt(disp_sq) + np.sqrt(disp2_sq) > skin:
                 pairs = build_pairs(x, diameters, box_length, skin)
                 row_start, partner, image_shift, inverse_sigma = pair_table(x, diameters, box_length, pairs)
                 list_builds += 1

@@ -265,6 +265,31 @@ def max_displacement_sq(positions, reference):
     return best
 
 
+@njit(cache=True)
+def two_largest_displacements_sq(positions, reference):
+    """The two largest squared displacements of single particles (largest first).
+
+    Their square roots summed bound how far any pair's separation has changed since
+    ``reference``: a Verlet list with this skin stays complete while that is < skin
+    (a weaker condition than the largest alone < skin / 2).
+    """
+    n, d = positions.shape
+    first = 0.0
+    second = 0.0
+    for i in range(n):
+        s = 0.0
+        for a in range(d):
+            dx = positions[i, a] - reference[i, a]
+            s += dx * dx
+        if s > second:
+            if s > first:
+                second = first
+                first = s
+            else:
+                second = s
+    return first, second
+
+
 def verlet_pairs(positions, diameters, box_length, skin: float | None = None) -> np.ndarray:
     """Verlet list (n_pairs, 2) int64 with i < j; skin defaults to 0.3 smallest diameters."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
