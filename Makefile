@@ -55,7 +55,7 @@ bench: $(STAMP)
 	set -e; for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
 
 # The jax-md peer of the packing benchmark, in its own venv (never part of `make test`):
-# the peer and our FIRE run alternately in one process tree, three times each, and the
+# the peer and our FIRE run alternately in one process tree, five times each, and the
 # medians are compared (results/benchmarks/packings_vs_jaxmd.csv and .png).
 PEER_VENV := .venv-jaxmd
 bench-packings-peer: $(STAMP)

@@ -352,7 +352,7 @@ def main(argv=None):
         pass
     elif args.peer_python:
         cases = [tuple(int(v) for v in c.split(":")) for c in args.peer_cases.split(",")]
-        bench_peer(peer, 3, args.peer_python, cases)
+        bench_peer(peer, 5, args.peer_python, cases)
     elif peer.exists():
         bench_peer(peer, 3)
     else:
