@@ -23,7 +23,7 @@ def _numba_cache_per_source() -> None:
     caller in one module (minimize.py) that calls a kernel of another (neighbors.py)
     keeps running the old kernel after that other file changes: we met stale code that
     crashed with "NRT_adapt_ndarray_to_python: descr is NULL". One subdirectory per
-    hash of all the package's .py files rules that out; ~1 ms per import.
+    hash of all the package's .py files rules that out; ~2 ms per import.
     """
     root = Path(__file__).resolve().parent
     digest = hashlib.sha1(__version__.encode())
