@@ -37,7 +37,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from jamming.contacts import stable_mask
-from jamming.neighbors import build_pairs, max_displacement_sq, pair_table, two_largest_displacements_sq
+from jamming.neighbors import build_pairs, pair_table, two_largest_displacements_sq
 from jamming.potential import compile_per_dimension, harmonic_forces, hessian_blocks, table_forces
 
 LONG = np.longdouble
@@ -506,7 +506,8 @@ def newton_polish(hi, lo, diameters, box_length, tolerance: float, max_iteration
                 factor_key = None
                 continue
             return hi, lo, true, iterations, False
-        if max_displacement_sq(new_hi, reference) > 0.25 * skin * skin:
+        first, second = two_largest_displacements_sq(new_hi, reference)
+        if np.sqrt(first) + np.sqrt(second) > skin:
             candidates = build_pairs(new_hi, diameters, float(box_length), skin)
             reference = new_hi.copy()
         last_ratio = trial_network.norm / network.norm if network.norm > 0 else 0.0

@@ -1,7 +1,8 @@
 """Verlet neighbour lists for soft spheres in a periodic hypercubic box, any d from 2 to 8.
 
 A Verlet list holds every pair (i < j) closer than s_ij + skin, where s_ij = (D_i + D_j)/2.
-It stays valid until some particle has moved more than skin/2 since the build. The build
+It stays valid while the two largest particle displacements since the build add up to
+less than the skin (:func:`two_largest_displacements_sq`). The build
 uses a cell list when the box holds at least 3 cells of side max(D) + skin per dimension;
 otherwise (d = 5 boxes are only ~5 diameters wide) every cell would neighbour every
 other one, so a plain O(N^2) loop over pairs is both simpler and faster.
@@ -185,13 +186,24 @@ def build_pairs(positions, diameters, box_length, skin):
 
 
 @njit(cache=True)
-def _rows_by_gap(positions, diameters, box_length, first, second, m):
-    """CSR table of the m pairs (first[q], second[q]), each stored in the row of its
-    smaller index, every row sorted by r / s_ij at build time (see pair_table)."""
+def pair_table(positions, diameters, box_length, pairs):
+    """The Verlet list ``pairs`` (i < j) in the form the force kernels read.
+
+    Returns ``(row_start, partner, image_shift, inverse_sigma)``: the partners of i are
+    ``partner[row_start[i]:row_start[i + 1]]``, nearest (in r / s_ij) first (uint32:
+    unsigned indices spare Numba its negative-index checks), ``image_shift[q * d + a]``
+    is the multiple of L that makes ``x_j - x_i + shift`` the minimum image at build
+    time, and ``inverse_sigma`` is 2 / (D_i + D_j). The shift stays the minimum image
+    while no pair separation changes by more than L/2 - (s_ij + skin), i.e. for the
+    Verlet list's lifetime when L > 2 (max s_ij + 2 skin); positions must not be
+    re-wrapped while the table is used. The table depends on the set of pairs only,
+    not on their order.
+    """
     n, d = positions.shape
+    m = pairs.shape[0]
     row_start = np.zeros(n + 1, dtype=np.uint32)
     for q in range(m):
-        row_start[min(first[q], second[q]) + 1] += 1
+        row_start[min(pairs[q, 0], pairs[q, 1]) + 1] += 1
     for i in range(n):
         row_start[i + 1] += row_start[i]
     fill = np.empty(n, dtype=np.int64)
@@ -204,8 +216,8 @@ def _rows_by_gap(positions, diameters, box_length, first, second, m):
     shift = np.empty(d)
     inverse_box = 1.0 / box_length
     for q in range(m):
-        i = min(first[q], second[q])
-        j = max(first[q], second[q])
+        i = min(pairs[q, 0], pairs[q, 1])
+        j = max(pairs[q, 0], pairs[q, 1])
         r2 = 0.0
         for a in range(d):
             t = positions[j, a] - positions[i, a]
@@ -232,37 +244,6 @@ def _rows_by_gap(positions, diameters, box_length, first, second, m):
         for a in range(d):
             image_shift[k * d + a] = shift[a]
     return row_start, partner, image_shift, inverse_sigma
-
-
-@njit(cache=True)
-def pair_table(positions, diameters, box_length, pairs):
-    """The Verlet list ``pairs`` (i < j) in the form the force kernels read.
-
-    Returns ``(row_start, partner, image_shift, inverse_sigma)``: the partners of i are
-    ``partner[row_start[i]:row_start[i + 1]]``, nearest (in r / s_ij) first (uint32:
-    unsigned indices spare Numba its negative-index checks), ``image_shift[q * d + a]``
-    is the multiple of L that makes ``x_j - x_i + shift`` the minimum image at build
-    time, and ``inverse_sigma`` is 2 / (D_i + D_j). The shift stays the minimum image
-    while no pair separation changes by more than L/2 - (s_ij + skin), i.e. for the
-    Verlet list's lifetime when L > 2 (max s_ij + 2 skin); positions must not be
-    re-wrapped while the table is used. The table depends on the set of pairs only,
-    not on their order.
-    """
-    return _rows_by_gap(positions, diameters, box_length, pairs[:, 0], pairs[:, 1], pairs.shape[0])
-
-
-@njit(cache=True)
-def max_displacement_sq(positions, reference):
-    n, d = positions.shape
-    best = 0.0
-    for i in range(n):
-        s = 0.0
-        for a in range(d):
-            dx = positions[i, a] - reference[i, a]
-            s += dx * dx
-        if s > best:
-            best = s
-    return best
 
 
 @njit(cache=True)
