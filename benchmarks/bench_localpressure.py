@@ -4,7 +4,7 @@ Goal (issue 6): under 1 s per packing. The packing is random positions at phi = 
 unit diameters (overlapping, so every particle has contacts; speed does not depend on the
 packing being minimised). Timed, medians of ``--repeats`` (single thread):
 
-- ``contacts+moments``: jamming.contacts.find_contacts and the per-particle g_i,
+- ``contacts+moments``: jamming.packings.contacts.find_contacts and the per-particle g_i,
 - ``clusters``: the periodic cKDTree neighbour query and the cluster sums,
 - ``total``: jamming.localpressure.local_pressures (both of the above),
 - baseline ``brute_force``: all-pairs minimum-image distances + argpartition per centre

@@ -1,4 +1,4 @@
-"""Benchmark of jamming.rare_event on physics-like force cones and closed-form cones.
+"""Benchmark of jamming.forcevolume.rare_event on physics-like force cones and closed-form cones.
 
 Physics-like cones (make_problem_F, as in the force-volume methods study summarised in README.md (Force volume)):
 a random k-dim subspace of R^n that contains a positive force vector v0, v0 ~ Exp(1)
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from jamming.rare_event import log_cone_probability
+from jamming.forcevolume.rare_event import log_cone_probability
 
 
 def make_problem_F(n, k, rng, model="exp"):

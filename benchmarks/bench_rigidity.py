@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jamming.contacts import shrink_to_delta_z
+from jamming.packings.contacts import shrink_to_delta_z
 
 REPO = Path(__file__).resolve().parents[1]
 GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"

@@ -57,7 +57,7 @@ def test_numba_cache_directory_follows_the_sources(tmp_path):
     assert first.parent == tmp_path / "cache" and first.name.startswith("jamming-")
     # a child process inherits the tagged directory and keeps it (no nesting)
     assert cache_dir(NUMBA_CACHE_DIR=str(first)) == first
-    (copy / "neighbors.py").write_text((copy / "neighbors.py").read_text() + "\n# edited\n")
+    (copy / "packings" / "neighbors.py").write_text((copy / "packings" / "neighbors.py").read_text() + "\n# edited\n")
     second = cache_dir(NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     assert second.parent == first.parent and second != first
     # without NUMBA_CACHE_DIR the package's own __pycache__ holds the tagged directory

@@ -343,7 +343,7 @@ def _slurm_jobs(env: dict) -> list[tuple[str, str, str]]:
 
 
 def _checkpoint_steps(folder: Path) -> dict[str, tuple[float, np.ndarray]]:
-    """Ladder checkpoint files (jamming.ladder: one per finished step): seconds, positions."""
+    """Ladder checkpoint files (jamming.packings.ladder: one per finished step): seconds, positions."""
     steps = {}
     for path in sorted(folder.glob("k*.h5")):
         with h5py.File(path) as f:

@@ -105,9 +105,9 @@ def test_plot_method_draws_and_saves(tmp_path):
 
 def test_fig1_make_needs_delta_z_one(tmp_path, monkeypatch):
     table = pd.DataFrame({"k": [0, 1], "P": [1e-2, 1e-1], "delta_z": [2, 3]})
-    fake = types.ModuleType("jamming.ladder")
+    fake = types.ModuleType("jamming.packings.ladder")
     fake.load_series = lambda path: types.SimpleNamespace(table=table, attrs={"d": 2}, packing=None)
-    monkeypatch.setitem(sys.modules, "jamming.ladder", fake)
+    monkeypatch.setitem(sys.modules, "jamming.packings.ladder", fake)
     with pytest.raises(ValueError, match="Delta Z = 1"):
         fig1_method.make(tmp_path / "x.h5", tmp_path / "fig1")
 
@@ -244,9 +244,9 @@ def test_fig1_on_a_real_tiny_series(tmp_path):
     Whether a 16-particle series passes through Delta Z = 1 depends on the seed (some
     stay at Delta Z = 2 down to the floor), so the first of a few seeds that does is used.
     """
-    pytest.importorskip("jamming.ladder")
+    pytest.importorskip("jamming.packings.ladder")
     from jamming.cli import main
-    from jamming.ladder import load_series
+    from jamming.packings.ladder import load_series
 
     for seed in range(5):
         series = tmp_path / f"results/packings/d2/N16/seed{seed}.h5"

@@ -16,7 +16,7 @@ from scipy.stats import ortho_group
 
 from jamming.io import load_goodrich
 from jamming import forcevolume as fv
-from jamming.contacts import count_contacts
+from jamming.packings.contacts import count_contacts
 from jamming.forcevolume import (
     ExactRefused,
     InsufficientHits,

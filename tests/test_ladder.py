@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jamming import ladder
-from jamming.contacts import count_contacts
-from jamming.ladder import (BranchEndError, ConvergenceError, LadderSettings, load_series, partial_dir,
+from jamming.packings import ladder
+from jamming.packings.contacts import count_contacts
+from jamming.packings.ladder import (BranchEndError, ConvergenceError, LadderSettings, load_series, partial_dir,
                             run_ladder)
-from jamming.minimize import MinimizationError
-from jamming.minimize import residual
-from jamming.potential import energy_and_pressure, packing_fraction
+from jamming.packings.minimize import MinimizationError
+from jamming.packings.minimize import residual
+from jamming.packings.potential import energy_and_pressure, packing_fraction
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(P_start=1e-2, P_max=3e-2, n_per_decade=5)

@@ -21,7 +21,7 @@ from jamming.localpressure import (
     sample_series,
     write_samples,
 )
-from jamming.potential import mean_particle_volume, packing_fraction
+from jamming.packings.potential import mean_particle_volume, packing_fraction
 
 FILES = ["2d_polyuniform_N64_Lp-1.0.nc", "2d_polyuniform_N64_Lp-4.0.nc",
          "3d_bi_N128_Lp-1.0.nc", "3d_bi_N128_Lp-4.0.nc"]
@@ -224,7 +224,7 @@ def write_packing_series(path, lad, d, n):
 
 
 def test_cli_localpressure_end_to_end(goodrich_dir, tmp_path):
-    pytest.importorskip("jamming.ladder")
+    pytest.importorskip("jamming.packings.ladder")
     from jamming.cli import main
 
     lad = Ladder(goodrich_dir / FILES[2], [-1, 0, 1])

@@ -4,9 +4,9 @@ states recognised, budgets enforced with a clear error."""
 import numpy as np
 import pytest
 
-from jamming.contacts import count_contacts
-from jamming.minimize import MinimizationError, MinimizeOptions, fire, minimize, residual
-from jamming.potential import energy_and_forces, energy_and_pressure, hessian, mean_particle_volume
+from jamming.packings.contacts import count_contacts
+from jamming.packings.minimize import MinimizationError, MinimizeOptions, fire, minimize, residual
+from jamming.packings.potential import energy_and_forces, energy_and_pressure, hessian, mean_particle_volume
 
 
 def random_start(d, n, phi, seed=0):
@@ -92,7 +92,7 @@ def test_same_input_gives_bitwise_same_output():
 def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
     """Above LU_MAX_DOFS the Newton system is solved by block-Jacobi CG (d = 5,
     N = 4096 would need > 1.5 GB of LU fill): same minimum, same residual target."""
-    import jamming.minimize as m
+    import jamming.packings.minimize as m
 
     x, diam, box = random_start(3, 64, 0.68, seed=6)
     lu = minimize(x, diam, box)
@@ -106,8 +106,8 @@ def test_kernels_per_dimension_have_names_of_their_own():
     """Same-named closures got symbols differing only by a per-process counter, so a
     cached kernel could link against another dimension's (FIRE went astray after a
     run in another d)."""
-    from jamming import potential
-    from jamming.minimize import FIRE_KERNELS
+    from jamming.packings import potential
+    from jamming.packings.minimize import FIRE_KERNELS
 
     names = [k.py_func.__qualname__ for k in FIRE_KERNELS.values()]
     names += [getattr(potential, f"_table_forces_{d}").py_func.__qualname__ for d in range(2, 9)]

@@ -1,4 +1,4 @@
-"""Botev minimax tilting (jamming.orthant) against closed-form Gaussian orthant probabilities."""
+"""Botev minimax tilting (jamming.forcevolume.orthant) against closed-form Gaussian orthant probabilities."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import special, stats
 
-from jamming.orthant import log_normal_mass, orthant_probability, truncated_normal
+from jamming.forcevolume.orthant import log_normal_mass, orthant_probability, truncated_normal
 
 
 def weyl_a(m: int) -> np.ndarray:

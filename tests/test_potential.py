@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from jamming.io import load_goodrich
-from jamming.neighbors import (
+from jamming.packings.neighbors import (
     _brute_force_pairs, _cell_pairs, build_pairs, cells_per_side, pair_table, two_largest_displacements_sq, verlet_pairs,
 )
-from jamming.potential import (
+from jamming.packings.potential import (
     energy_and_forces, energy_and_pressure, harmonic_forces, hessian, mean_particle_volume, packing_fraction,
     table_forces,
 )

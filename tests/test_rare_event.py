@@ -1,4 +1,4 @@
-"""Tests of jamming.rare_event against closed-form Gaussian cone probabilities.
+"""Tests of jamming.forcevolume.rare_event against closed-form Gaussian cone probabilities.
 
 Closed forms: orthant (2^-k), equicorrelated rows with rho = 1/2 (1/(k+1)) and rho = 0.1
 (1-D quadrature), Weyl chamber A_m (1/(m+1)!), redundant rows, rotated direct sums
@@ -15,8 +15,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.stats import norm
 
-from jamming import rare_event as re_mod
-from jamming.rare_event import RareEventResult, log_cone_probability
+from jamming.forcevolume import rare_event as re_mod
+from jamming.forcevolume.rare_event import RareEventResult, log_cone_probability
 
 # ------------------------------------------------------------------ closed-form cones
 

@@ -17,7 +17,7 @@ import pytest
 
 from jamming.io import load_goodrich
 from jamming import rigidity as rg
-from jamming.contacts import count_contacts, find_contacts, shrink_to_delta_z
+from jamming.packings.contacts import count_contacts, find_contacts, shrink_to_delta_z
 from jamming.io import FileFormatError, hdf5_atomic, provenance
 
 GOODRICH_FILES = [
@@ -320,7 +320,7 @@ def test_bad_input_is_refused():
 
 
 class FakeSeries:
-    """The part of jamming.ladder.PackingSeries that the rigidity stage uses (CONTRACTS.md)."""
+    """The part of jamming.packings.ladder.PackingSeries that the rigidity stage uses (CONTRACTS.md)."""
 
     def __init__(self, packings, P):
         self._packings = packings
@@ -412,7 +412,7 @@ def test_loader_refuses_foreign_files(tmp_path):
 
 @pytest.fixture(scope="module")
 def ladder_file(tmp_path_factory):
-    ladder = pytest.importorskip("jamming.ladder")
+    ladder = pytest.importorskip("jamming.packings.ladder")
     out = tmp_path_factory.mktemp("packings") / "seed0.h5"
     settings = ladder.LadderSettings(d=3, N=32, seed=0, P_start=1e-2, P_max=3e-2, n_per_decade=5)
     ladder.run_ladder(settings, out, log=lambda line: None)
@@ -423,7 +423,7 @@ def test_cli_on_a_short_real_ladder(ladder_file, tmp_path):
     import subprocess
     import sys
 
-    from jamming.ladder import load_series
+    from jamming.packings.ladder import load_series
 
     out = tmp_path / "rigidity.h5"
     run = subprocess.run(
@@ -465,7 +465,7 @@ def test_cli_on_a_short_real_ladder(ladder_file, tmp_path):
 
 
 def test_extended_positions_give_the_forces_of_the_minimised_packing(ladder_file):
-    from jamming.ladder import load_series
+    from jamming.packings.ladder import load_series
 
     series = load_series(ladder_file)
     k = int(series.table["k"].iloc[0])

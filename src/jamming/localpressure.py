@@ -15,7 +15,7 @@ within the (percent-level) change of the packing fraction elsewhere. Each cluste
 volume is never used: the exponential tilt p(Pi) ~ Omega(Pi) exp(-alpha Pi) only holds
 for a variable defined the same way in every packing of the series.
 
-Contacts and forces come from :mod:`jamming.contacts` (all touching pairs, rattlers
+Contacts and forces come from :mod:`jamming.packings.contacts` (all touching pairs, rattlers
 included, so that sum g_i reproduces the global pressure exactly). This module must not
 estimate angoricity, fit anything, or define what a contact is.
 """
@@ -29,9 +29,9 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
-from jamming.contacts import find_contacts, validate_packing
+from jamming.packings.contacts import find_contacts, validate_packing
 from jamming.io import hdf5_atomic, open_hdf5
-from jamming.potential import packing_fraction
+from jamming.packings.potential import packing_fraction
 
 KIND = "localpressure_series"
 
@@ -189,8 +189,8 @@ def sample_series(
 
 def sample_packing_series(path, m: int, n_clusters: int, seed: int | None = None,
                           reference_k: int = 0) -> LocalPressureSeries:
-    """Local pressures of a packing_series file (read with jamming.ladder.load_series)."""
-    from jamming.ladder import load_series
+    """Local pressures of a packing_series file (read with jamming.packings.ladder.load_series)."""
+    from jamming.packings.ladder import load_series
 
     series = load_series(path)
     table = series.table

@@ -1,6 +1,6 @@
 # Packings stage: one pressure ladder per (d, N, seed): random start, P = P_start, then
 # n_per_decade steps per decade down to Delta Z = 0 and up to P_max (SCIENCE.md section 2).
-# Science in jamming.ladder; this rule only calls the CLI. The job checkpoints every
+# Science in jamming.packings.ladder; this rule only calls the CLI. The job checkpoints every
 # step into <output>.partial/ and a rerun resumes from there.
 
 

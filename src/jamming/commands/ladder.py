@@ -1,14 +1,14 @@
 """``jamming ladder``: run (or resume) the pressure ladder of one (d, N, seed) series.
 
-Thin wrapper: parses arguments into :class:`jamming.ladder.LadderSettings` (which
-refuses bad values before any work starts) and calls :func:`jamming.ladder.run_ladder`.
+Thin wrapper: parses arguments into :class:`jamming.packings.ladder.LadderSettings` (which
+refuses bad values before any work starts) and calls :func:`jamming.packings.ladder.run_ladder`.
 """
 
 from __future__ import annotations
 
 import sys
 
-from jamming.ladder import ConvergenceError, LadderSettings, run_ladder
+from jamming.packings.ladder import ConvergenceError, LadderSettings, run_ladder
 from jamming.commands import add_config_hash
 
 

@@ -1,6 +1,6 @@
 """``jamming rigidity``: rigidity, counting and SSS basis of every step of a packing series.
 
-Reads a ``packing_series`` file (``jamming.ladder.load_series``), writes the
+Reads a ``packing_series`` file (``jamming.packings.ladder.load_series``), writes the
 ``rigidity_series`` file of docs/CONTRACTS.md. Argument checks only; the work is in
 ``jamming.rigidity``.
 """
@@ -46,7 +46,7 @@ def run(args) -> int:
         raise ValueError(f"--sss-max-delta-z must be >= 0, got {args.sss_max_delta_z}")
     if not args.packings.exists():
         raise ValueError(f"{args.packings}: no such packing series file")
-    from jamming.ladder import load_series
+    from jamming.packings.ladder import load_series
 
     series = load_series(args.packings)
     record = provenance(

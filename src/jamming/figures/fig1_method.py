@@ -179,7 +179,7 @@ def pick_step(table) -> int:
 
 def make(packing_path: str | Path, out_stem: str | Path, formats=("pdf", "png")):
     """Read the Figure 1 series, compute the two SSS of its Delta Z = 1 step, draw, save."""
-    from jamming.ladder import load_series
+    from jamming.packings.ladder import load_series
     from jamming.rigidity import analyze
 
     series = load_series(packing_path)

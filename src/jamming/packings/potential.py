@@ -9,9 +9,9 @@ Two unit conventions, one switch (SCIENCE.md section 1):
   f = (1/s)(1 - r/s), p = sum f r/(d V).  So P_paper = 2 Vp p_ohern.
 
 s = (D_i + D_j)/2, minimum-image separations. The Numba kernels work on a pair list
-from :mod:`jamming.neighbors` and always compute the paper convention; the public
+from :mod:`jamming.packings.neighbors` and always compute the paper convention; the public
 functions convert. :func:`table_forces` is the minimiser's hot loop: the same forces
-from a :func:`jamming.neighbors.pair_table`, compiled once per dimension so that the
+from a :func:`jamming.packings.neighbors.pair_table`, compiled once per dimension so that the
 loops over the d components unroll into registers (1.7-4.4x faster than
 :func:`harmonic_forces`, results/benchmarks/packings.csv).
 
@@ -28,7 +28,7 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from jamming.neighbors import build_pairs
+from jamming.packings.neighbors import build_pairs
 
 CONVENTIONS = ("paper", "ohern")
 
@@ -214,7 +214,7 @@ _table_forces_8 = _make_table_forces(8)
 
 @njit(cache=True)
 def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities, box_length):
-    """harmonic_forces from a pair table (jamming.neighbors.pair_table), 2 <= d <= 8.
+    """harmonic_forces from a pair table (jamming.packings.neighbors.pair_table), 2 <= d <= 8.
 
     Fills ``forces`` (N, d); returns (U, sum f, n_contacts, max_i |F_i|^2, F.F, F.v,
     v.v), the last two 0 when ``velocities`` is empty (shape (0, d)). No virial: the
@@ -338,7 +338,7 @@ def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False, gau
 
 
 def _prepare(positions, diameters, box_length):
-    from jamming.contacts import validate_packing
+    from jamming.packings.contacts import validate_packing
 
     positions, diameters, box_length = validate_packing(positions, diameters, box_length)
     return np.ascontiguousarray(positions), np.ascontiguousarray(diameters), box_length

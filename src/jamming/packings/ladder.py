@@ -22,7 +22,7 @@ killed and resumed run gives bitwise the same numbers as an uninterrupted one. T
 final file appears atomically when the ladder is done, and the checkpoint is removed.
 
 This module must not compute rigidity or force-volume quantities (only the Delta Z
-counting from :mod:`jamming.contacts`).
+counting from :mod:`jamming.packings.contacts`).
 """
 
 from __future__ import annotations
@@ -39,10 +39,10 @@ from pathlib import Path
 import numpy as np
 
 from jamming.config import PHI_JAMMING
-from jamming.contacts import count_contacts
+from jamming.packings.contacts import count_contacts
 from jamming.io import canonical_json, hdf5_atomic, open_hdf5, provenance
-from jamming.minimize import MinimizationError, MinimizeOptions, extended_positions, minimize
-from jamming.potential import mean_particle_volume, packing_fraction, unit_ball_volume
+from jamming.packings.minimize import MinimizationError, MinimizeOptions, extended_positions, minimize
+from jamming.packings.potential import mean_particle_volume, packing_fraction, unit_ball_volume
 
 KIND = "packing_series"
 STEP_KIND = "packing_step"
@@ -515,7 +515,7 @@ class PackingSeries:
 
         Rounded to longdouble (64-bit mantissa on x86) that is ~1e-19 L, enough for
         force balance to ~1e-12 at P >= 1e-6; the exact double-double pair is in
-        :meth:`step` and :func:`jamming.minimize.contact_forces` uses it.
+        :meth:`step` and :func:`jamming.packings.minimize.contact_forces` uses it.
         """
         with open_hdf5(self.path, KIND) as f:
             g = self._group(f, k)

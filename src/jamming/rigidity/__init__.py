@@ -1,6 +1,6 @@
 """Rigidity matrix, isostatic counting and the states of self stress of a packing.
 
-For the contacts among stable particles (``jamming.contacts``: the same contacts and
+For the contacts among stable particles (``jamming.packings.contacts``: the same contacts and
 rattlers as the ladder) this module builds the rigidity matrix R (SCIENCE.md section
 3), checks the counting N_contact - rank(R) = Delta Z + 1 with rank(R) = d (N_stable - 1),
 and computes an orthonormal basis F of the states of self stress, ker(R^T).
@@ -23,7 +23,7 @@ A packing whose counting or checks fail gets a ``flag`` with the reason, never a
 The per-ladder-step driver writes the ``rigidity_series`` HDF5 file of docs/CONTRACTS.md
 (resumable from a partial file) and :func:`load_rigidity` reads it back.
 
-This module must not find contacts or rattlers itself (``jamming.contacts`` does), move
+This module must not find contacts or rattlers itself (``jamming.packings.contacts`` does), move
 particles, or compute force volumes.
 """
 
@@ -40,7 +40,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from jamming.contacts import count_contacts, minimum_image, validate_packing
+from jamming.packings.contacts import count_contacts, minimum_image, validate_packing
 from jamming.io import hdf5_atomic, open_hdf5
 
 KIND = "rigidity_series"
@@ -585,7 +585,7 @@ def analyze_series(
 ) -> Path:
     """Analyse every ladder step of a packing series and write the ``rigidity_series`` file.
 
-    ``series`` is what ``jamming.ladder.load_series`` returns (``.table`` with columns k and
+    ``series`` is what ``jamming.packings.ladder.load_series`` returns (``.table`` with columns k and
     P, ``.attrs``, ``.packing(k)``). Steps are appended to ``<out_path>.partial`` as they
     finish; a rerun after a crash resumes from it when it belongs to the same packing file
     and settings. The final file appears atomically and the partial file is removed.

@@ -12,7 +12,7 @@ Methods (see the force-volume methods study summarised in README.md (Force volum
   interior direction (LP), reduce to the irredundant constraints (bounding-box screen,
   then Clarkson's LP-per-candidate with ray shooting, HiGHS), then:
   k = 2 arc; k = 3 fan of Van Oosterom-Strackee triangles; a simplicial cone at any k
-  goes to Botev's minimax-tilted orthant probability (``jamming.orthant``); otherwise
+  goes to Botev's minimax-tilted orthant probability (``jamming.forcevolume.orthant``); otherwise
   the extreme rays come from Qhull on the polar of the cross-section, the cross-section
   is triangulated and the gnomonic density (1 + |x|^2)^(-k/2) is integrated on every
   simplex by Grundmann-Moeller cubature (degree 7, degree 5 as the error estimate;
@@ -23,7 +23,7 @@ Methods (see the force-volume methods study summarised in README.md (Force volum
   fails on precision, instead of hanging or returning garbage.
 - ``montecarlo``: plain Gaussian sampling; raises ``InsufficientHits`` when it saw too
   few hits to give a number (never a silent 0).
-- ``rare_event``: ``jamming.rare_event.log_cone_probability`` (tempered SMC),
+- ``rare_event``: ``jamming.forcevolume.rare_event.log_cone_probability`` (tempered SMC),
   for exponentially small probabilities where the hull cannot go.
 - ``auto``: exact where it is cheap (simplicial cones, k <= 3, or k <= auto_exact_max_dim
   within the budgets), the rare-event method beyond.
@@ -52,7 +52,7 @@ import numpy as np
 from scipy import linalg, optimize, special
 from scipy.spatial import ConvexHull, QhullError
 
-from jamming.orthant import orthant_probability
+from jamming.forcevolume.orthant import orthant_probability
 
 METHODS = ("auto", "exact", "montecarlo", "rare_event")
 
@@ -718,9 +718,9 @@ def _montecarlo(red_rows: np.ndarray, rng, n_samples: int, min_hits: int, chunk:
 
 def _rare_event(red_rows: np.ndarray, rng, opts: dict):
     try:
-        from jamming import rare_event
+        from jamming.forcevolume import rare_event
     except ImportError as exc:  # pragma: no cover - the module is part of the package
-        raise SolidAngleError(f"rare_event: jamming.rare_event is not available ({exc})") from None
+        raise SolidAngleError(f"rare_event: jamming.forcevolume.rare_event is not available ({exc})") from None
     kw = dict(opts)
     res = rare_event.log_cone_probability(red_rows, rng, **kw)
     diag = {
@@ -748,7 +748,7 @@ def solid_angle(
         inprocess_max_points (400: smaller hulls run in-process);
       montecarlo: n_samples (default 1e6), min_hits (default 20);
       rare_event: n_particles, n_runs, and any keyword of
-        ``jamming.rare_event.log_cone_probability``;
+        ``jamming.forcevolume.rare_event.log_cone_probability``;
       auto: auto_exact_max_dim (default 7: exact triangulation up to k = 7);
       reduce (default True): reduce to irredundant rows before montecarlo/rare_event.
 

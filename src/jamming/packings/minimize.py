@@ -6,7 +6,7 @@ half step back on P = F.v <= 0, semi-implicit Euler, max step dmax; but dt_max =
 not 10: with dt_0 = 0.1 diameters (sqrt(3/d) in d > 3) a 10x dt_max exceeds the
 stability limit of the stiffest contacts, and near jamming that made FIRE 10-30x slower
 in our measurements) runs in one Numba kernel per dimension, Verlet list and pair table
-rebuilt inside (forces from jamming.potential.table_forces), to a loose relative
+rebuilt inside (forces from jamming.packings.potential.table_forces), to a loose relative
 residual. Newton polish then solves H dx = F on the sparse Hessian of the current
 contact network (one stable particle pinned, so the d global translations are gone),
 re-finds contacts after every step, and stops when
@@ -36,9 +36,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
 
-from jamming.contacts import stable_mask
-from jamming.neighbors import build_pairs, pair_table, two_largest_displacements_sq
-from jamming.potential import compile_per_dimension, harmonic_forces, hessian_blocks, table_forces
+from jamming.packings.contacts import stable_mask
+from jamming.packings.neighbors import build_pairs, pair_table, two_largest_displacements_sq
+from jamming.packings.potential import compile_per_dimension, harmonic_forces, hessian_blocks, table_forces
 
 LONG = np.longdouble
 
@@ -113,7 +113,7 @@ def _max_force_sq(forces):
 def _make_fire_kernel(dim: int):
     """The FIRE 2.0 kernel for positions of exactly ``dim`` components.
 
-    Compiled once per dimension (like jamming.potential.table_forces), so that the
+    Compiled once per dimension (like jamming.packings.potential.table_forces), so that the
     loops over components unroll: the passes over the N d arrays were otherwise a
     quarter of an iteration, each bound by one long floating-point add chain. The sums
     over F and v that FIRE needs come out of the force kernel itself.
