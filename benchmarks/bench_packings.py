@@ -26,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from jamming.io import provenance, write_csv
-from jamming.packings.ladder import LadderSettings, base_box_length, base_diameters, initial_step, next_step
+from jamming.constants import base_box_length, base_diameters
+from jamming.packings.ladder import LadderSettings, initial_step, next_step
 from jamming.packings.minimize import MinimizeOptions, fire, minimize, spatial_order
 from jamming.packings.neighbors import build_pairs, pair_table
 from jamming.packings.potential import harmonic_forces, table_forces

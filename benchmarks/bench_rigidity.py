@@ -77,7 +77,7 @@ def minimised_packing(d: int, n: int, seed: int, cache: Path):
     """A random packing at phi_J + 0.02 minimised with L-BFGS (cached as .npz)."""
     import scipy.optimize
 
-    from jamming.config import PHI_JAMMING
+    from jamming.constants import PHI_JAMMING
 
     diameters = base_diameters(d, n)
     path = cache / f"d{d}_N{n}_seed{seed}.npz"

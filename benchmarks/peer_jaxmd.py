@@ -51,7 +51,7 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
     x, diam, box = start(d, n, seed)
     displacement, shift = space.periodic(box)
     sigma = 0.5 * (diam[:, None] + diam[None, :])
-    if d == 2:  # two species, small first (as in jamming.packings.ladder.base_diameters)
+    if d == 2:  # two species, small first (as in jamming.constants.base_diameters)
         species = jnp.array((np.arange(n) >= n // 2).astype(np.int32))
         sizes = np.array([diam[0], diam[-1]])
         kw = dict(species=species, sigma=jnp.array(0.5 * (sizes[:, None] + sizes[None, :])))

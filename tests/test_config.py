@@ -8,7 +8,8 @@ import subprocess
 import pytest
 import yaml
 
-from jamming.config import ConfigError, box_length_estimate, load_scene, mean_particle_volume, validate_scene
+from jamming.config import ConfigError, load_scene, validate_scene
+from jamming.constants import base_box_length, base_diameters, unit_ball_volume
 
 MINIMAL = {"systems": [{"d": 3, "N": 64}]}
 
@@ -41,12 +42,29 @@ def test_paper_scene_has_the_papers_scale(repo):
 def test_mean_particle_volume_closed_forms():
     import math
 
-    assert mean_particle_volume(3) == pytest.approx(math.pi / 6, rel=1e-15)
-    assert mean_particle_volume(4) == pytest.approx(math.pi**2 / 32, rel=1e-15)
+    from jamming.packings.potential import mean_particle_volume
+
+    def vp(d):
+        return mean_particle_volume(base_diameters(d, 256), d)
+
+    assert vp(3) == pytest.approx(math.pi / 6, rel=1e-15)
+    assert vp(4) == pytest.approx(math.pi**2 / 32, rel=1e-15)
     # 2D 50:50 of diameters 1 and 1.4: (pi/4)(1 + 1.96)/2
-    assert mean_particle_volume(2) == pytest.approx(math.pi / 4 * 1.48, rel=1e-15)
+    assert vp(2) == pytest.approx(math.pi / 4 * 1.48, rel=1e-15)
     # Box of N particles at phi_J: N Vp / L^d = phi_J
-    assert 256 * mean_particle_volume(5) / box_length_estimate(5, 256) ** 5 == pytest.approx(0.31)
+    assert 256 * vp(5) / base_box_length(5, 256) ** 5 == pytest.approx(0.31, rel=1e-14)
+    assert unit_ball_volume(2) == pytest.approx(math.pi, rel=1e-15)
+
+
+def test_defaults_come_from_the_schema():
+    from jamming.config import default, section_defaults
+
+    assert default("packing.P_max") == section_defaults("packing")["P_max"]
+    full = validate_scene({"systems": [{"d": 3, "N": 64}]})
+    for section in ("packing", "rigidity", "forcevolume", "localpressure", "angoricity", "scaling"):
+        assert {k: full[section][k] for k in section_defaults(section)} == section_defaults(section)
+    with pytest.raises(KeyError, match="packing.nope"):
+        default("packing.nope")
 
 
 def _with(**changes):

@@ -12,7 +12,7 @@ This module must not run any stage.
 from __future__ import annotations
 
 import copy
-import math
+import functools
 import os
 import sys
 from pathlib import Path
@@ -20,31 +20,49 @@ from typing import Any, Mapping
 
 import yaml
 
-SCHEMA_PATH = Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
+from jamming.constants import base_box_length, largest_diameter
 
-# Packing fractions near jamming (SCIENCE.md section 2), used to size the box.
-PHI_JAMMING = {2: 0.84, 3: 0.64, 4: 0.46, 5: 0.31, 6: 0.20, 7: 0.13, 8: 0.078}
+SCHEMA_PATH = Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
 
 
 class ConfigError(ValueError):
     """A scene configuration value is missing, of the wrong type or out of range."""
 
 
-def mean_particle_volume(d: int) -> float:
-    """Mean particle volume in the scene's units: diameter 1 (d >= 3); 50:50 of 1 and 1.4 (d = 2)."""
-    unit_ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
-    if d == 2:
-        return unit_ball * 0.5 * (0.5**2 + 0.7**2)
-    return unit_ball * 0.5**d
-
-
-def box_length_estimate(d: int, n: int) -> float:
-    """Box side at the jamming density, L = (N Vp / phi_J)^(1/d)."""
-    return (n * mean_particle_volume(d) / PHI_JAMMING[d]) ** (1.0 / d)
-
-
+@functools.lru_cache(maxsize=1)
 def _schema() -> dict:
     return yaml.safe_load(SCHEMA_PATH.read_text())
+
+
+def default(key: str) -> Any:
+    """The schema's default of a dotted config key, e.g. ``default("packing.P_max")``.
+
+    The schema is the only place defaults live: the command line and the settings
+    classes take theirs from here.
+    """
+    node: dict = _schema()
+    for part in key.split("."):
+        try:
+            node = node["properties"][part]
+        except KeyError:
+            raise KeyError(f"config key {key!r} is not in {SCHEMA_PATH.name}") from None
+    if "default" not in node:
+        raise KeyError(f"config key {key!r} has no default in {SCHEMA_PATH.name}")
+    return copy.deepcopy(node["default"])
+
+
+def section_defaults(section: str) -> dict:
+    """Every default of one config section, e.g. ``section_defaults("forcevolume")``."""
+    props = _schema()["properties"][section]["properties"]
+    return {key: copy.deepcopy(sub["default"]) for key, sub in props.items() if "default" in sub}
+
+
+def _smallest_n(d: int) -> int:
+    """The smallest N whose box is wider than twice the largest diameter."""
+    n = d + 2
+    while base_box_length(d, n) <= 2 * largest_diameter(d):
+        n += 1
+    return n
 
 
 def _path(error) -> str:
@@ -92,13 +110,13 @@ def check_scene(config: Mapping[str, Any]) -> None:
                 f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
                 f" (a cluster is a particle and its m nearest neighbours; expected m <= N - 1)"
             )
-        box = box_length_estimate(d, n)
-        largest = 1.4 if d == 2 else 1.0
+        box = base_box_length(d, n)
+        largest = largest_diameter(d)
         if box <= 2 * largest:
             raise ConfigError(
                 f"config key '{key}.N': N={n} gives a box of side {box:.2f} in d={d}, too small for"
                 f" particles of diameter {largest} (expected a box wider than {2 * largest};"
-                f" use N >= {math.ceil(PHI_JAMMING[d] * (2 * largest) ** d / mean_particle_volume(d)) + 1})"
+                f" use N >= {_smallest_n(d) + 1})"
             )
     pk = config["packing"]
     if not pk["P_floor"] < pk["P_start"] < pk["P_max"]:

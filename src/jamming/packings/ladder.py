@@ -28,7 +28,6 @@ counting from :mod:`jamming.packings.contacts`).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import shutil
 import time
@@ -38,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from jamming.config import PHI_JAMMING
+from jamming.constants import base_box_length, base_diameters
 from jamming.packings.contacts import count_contacts
 from jamming.io import canonical_json, hdf5_atomic, open_hdf5, provenance
 from jamming.packings.minimize import MinimizationError, MinimizeOptions, extended_positions, minimize
-from jamming.packings.potential import mean_particle_volume, packing_fraction, unit_ball_volume
+from jamming.packings.potential import mean_particle_volume, packing_fraction
 
 KIND = "packing_series"
 STEP_KIND = "packing_step"
@@ -122,19 +121,6 @@ class LadderSettings:
 
     def as_dict(self) -> dict:
         return {key: (int(v) if isinstance(v, np.integer) else v) for key, v in dataclasses.asdict(self).items()}
-
-
-def base_diameters(d: int, n: int) -> np.ndarray:
-    """Unscaled diameters: 50:50 of 1 and 1.4 in 2D (small first), 1 for d >= 3."""
-    if d == 2:
-        return np.where(np.arange(n) < n // 2, 1.0, 1.4)
-    return np.ones(n)
-
-
-def base_box_length(d: int, n: int) -> float:
-    """Box side putting the unscaled diameters at phi_J (SCIENCE.md section 2)."""
-    vp = unit_ball_volume(d) * np.mean((0.5 * base_diameters(d, n)) ** d)
-    return float((n * vp / PHI_JAMMING[d]) ** (1.0 / d))
 
 
 def _scale_to(diameters: np.ndarray, phi_from: float, phi_to: float, d: int) -> np.ndarray:

@@ -20,7 +20,6 @@ This module must not move particles or decide what a rattler is.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,6 +27,7 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from jamming.constants import unit_ball_volume
 from jamming.packings.neighbors import build_pairs
 
 CONVENTIONS = ("paper", "ohern")
@@ -36,10 +36,6 @@ CONVENTIONS = ("paper", "ohern")
 def _check_convention(convention: str) -> None:
     if convention not in CONVENTIONS:
         raise ValueError(f"convention must be one of {CONVENTIONS}, got {convention!r}")
-
-
-def unit_ball_volume(d: int) -> float:
-    return math.pi ** (d / 2) / math.gamma(d / 2 + 1)
 
 
 def mean_particle_volume(diameters, d: int) -> float:

@@ -1,0 +1,41 @@
+"""The model's fixed numbers: species, packing fractions near jamming, ball volumes.
+
+One place for the conventions of docs/science.md section 1 that more than one stage
+needs (the ladder's start, the config's box check, the cost model). Pure arithmetic;
+nothing here reads files or depends on a stage.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Packing fractions near jamming (docs/science.md section 2), used to size the box.
+PHI_JAMMING = {2: 0.84, 3: 0.64, 4: 0.46, 5: 0.31, 6: 0.20, 7: 0.13, 8: 0.078}
+
+# 2D is a 50:50 bidisperse mixture of diameters 1 and 1.4; d >= 3 is monodisperse.
+BIDISPERSE_RATIO = 1.4
+
+
+def unit_ball_volume(d: int) -> float:
+    """Volume of the d-ball of radius 1."""
+    return math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+
+
+def base_diameters(d: int, n: int) -> np.ndarray:
+    """Unscaled diameters: 50:50 of 1 and 1.4 in 2D (small first), 1 for d >= 3."""
+    if d == 2:
+        return np.where(np.arange(n) < n // 2, 1.0, BIDISPERSE_RATIO)
+    return np.ones(n)
+
+
+def largest_diameter(d: int) -> float:
+    """The largest unscaled diameter of the species of dimension d."""
+    return BIDISPERSE_RATIO if d == 2 else 1.0
+
+
+def base_box_length(d: int, n: int) -> float:
+    """Box side that puts the unscaled diameters at phi_J."""
+    vp = unit_ball_volume(d) * np.mean((0.5 * base_diameters(d, n)) ** d)
+    return float((n * vp / PHI_JAMMING[d]) ** (1.0 / d))
