@@ -12,7 +12,7 @@ Cones:
 - closed form, simplicial: ``equicorr``, k rows with pairwise correlation 1/2
   (P = 1/(k+1)), and ``weyl``, the Weyl chamber A_(k) (P = 1/(k+1)!, a thin anisotropic
   cone);
-- real packings: the Goodrich jammed packings of tests/fixtures (d = 2, N = 64 and
+- real packings: the Goodrich jammed packings of data/goodrich_packings (d = 2, N = 64 and
   d = 3, N = 128 at p = 1e-4, Delta Z = 2..8; full mode adds d = 2 at p = 0.1, Delta Z = 46),
   reference = the exact method where it runs.
 
@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"
+GOODRICH = REPO / "data" / "goodrich_packings"
 
 
 # ------------------------------------------------------------------------- cones

@@ -12,7 +12,7 @@ made cheaply and say so in the CSV (`source` column):
   go first, as on a decompression without re-minimisation. The rank of R is verified on
   every network (``counting_ok``); the contact forces of a pruned network are not
   balanced, so the f* checks are not reported for it.
-- ``goodrich``: the real jammed packings of tests/fixtures (N = 64, 128), where the
+- ``goodrich``: the real jammed packings of data/goodrich_packings (N = 64, 128), where the
   f* checks apply.
 
 Each configuration runs in a fresh subprocess (spawn), which reports wall seconds and
@@ -38,7 +38,7 @@ import numpy as np
 from jamming.packings.contacts import shrink_to_delta_z
 
 REPO = Path(__file__).resolve().parents[1]
-GOODRICH = REPO / "tests" / "fixtures" / "goodrich_packings"
+GOODRICH = REPO / "data" / "goodrich_packings"
 
 
 # --------------------------------------------------------------------------- networks

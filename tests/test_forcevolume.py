@@ -30,7 +30,7 @@ from jamming.forcevolume import (
     van_oosterom_strackee,
 )
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures" / "goodrich_packings"
+FIXTURES = Path(__file__).resolve().parents[1] / "data" / "goodrich_packings"
 
 
 # ------------------------------------------------------------------------- helpers

@@ -17,7 +17,7 @@ from jamming.packings.potential import (
     table_forces,
 )
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures" / "goodrich_packings"
+FIXTURES = Path(__file__).resolve().parents[1] / "data" / "goodrich_packings"
 
 
 def reference(positions, diameters, box_length, convention="paper"):

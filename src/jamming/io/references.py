@@ -1,4 +1,4 @@
-"""Readers of external reference data that nobody here made (tests/data/goodrich_packings).
+"""Readers of external reference data that nobody here made (data/goodrich_packings).
 
 These files are checks, not inputs of the workflow: the stages never read them.
 """
@@ -26,7 +26,7 @@ class GoodrichPacking:
 
 
 def load_goodrich(path: str | os.PathLike, index: int) -> GoodrichPacking:
-    """Packing ``index`` of a Goodrich NetCDF-4 file (tests/fixtures/goodrich_packings).
+    """Packing ``index`` of a Goodrich NetCDF-4 file (data/goodrich_packings).
 
     Positions are stored in fractional box coordinates and the box as a d x d matrix;
     only cubic boxes are accepted (the periodic code here assumes one box length).
