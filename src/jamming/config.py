@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import math
 import os
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from jamming.constants import base_box_length, largest_diameter
+from jamming.constants import base_box_length, box_is_wide_enough, largest_diameter, smallest_n
 
 SCHEMA_PATH = Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
 
@@ -57,17 +58,64 @@ def section_defaults(section: str) -> dict:
     return {key: copy.deepcopy(sub["default"]) for key, sub in props.items() if "default" in sub}
 
 
-def _smallest_n(d: int) -> int:
-    """The smallest N whose box is wider than twice the largest diameter."""
-    n = d + 2
-    while base_box_length(d, n) <= 2 * largest_diameter(d):
-        n += 1
-    return n
-
-
 def _path(error) -> str:
     parts = [str(p) for p in error.absolute_path]
     return ".".join(parts) if parts else "(top level)"
+
+
+def _types(sub: Mapping[str, Any]) -> set[str]:
+    kind = sub.get("type", [])
+    return {kind} if isinstance(kind, str) else set(kind)
+
+
+def _walk(config: Any, schema: Mapping[str, Any], path: str = ""):
+    """Yield (parent, key, value, sub-schema, dotted path) of every value the schema types."""
+    if isinstance(config, dict):
+        props = schema.get("properties", {})
+        for key, value in config.items():
+            if key in props:
+                sub = props[key]
+                where = f"{path}.{key}" if path else key
+                yield config, key, value, sub, where
+                yield from _walk(value, sub, where)
+    elif isinstance(config, list) and isinstance(schema.get("items"), dict):
+        for index, value in enumerate(config):
+            where = f"{path}.{index}"
+            yield config, index, value, schema["items"], where
+            yield from _walk(value, schema["items"], where)
+
+
+def _coerce_numbers(config: dict, schema: Mapping[str, Any]) -> None:
+    """Numbers that YAML read as strings (PyYAML reads ``1e-2`` as a string) become floats.
+
+    YAML 1.1 wants a decimal point in a float (``1.0e-2``); people write ``1e-2``. A string
+    that parses as a float where the schema wants a number is that number; one that does
+    not parse is left for the schema to refuse.
+    """
+    for parent, key, value, sub, _ in list(_walk(config, schema)):
+        if isinstance(value, str) and "number" in _types(sub):
+            try:
+                parent[key] = float(value)
+            except ValueError:
+                pass
+
+
+def _check_exact_types(config: dict, schema: Mapping[str, Any]) -> None:
+    """Every number finite, every integer an integer: JSON Schema lets 1.0 pass as an
+    integer and NaN or infinity pass every bound, and both break a job much later."""
+    for _, _, value, sub, where in _walk(config, schema):
+        types = _types(sub)
+        if isinstance(value, bool) or value is None:
+            continue
+        if types == {"integer"} or types == {"integer", "null"}:
+            if not isinstance(value, int):
+                raise ConfigError(
+                    f"config key '{where}': {value!r} is not an integer (expected an integer"
+                    f" such as {int(value) if isinstance(value, float) and math.isfinite(value) else 1},"
+                    " without a decimal point)"
+                )
+        if "number" in types and isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"config key '{where}': {value!r} is not a finite number")
 
 
 def apply_schema(config: Mapping[str, Any]) -> dict:
@@ -76,6 +124,7 @@ def apply_schema(config: Mapping[str, Any]) -> dict:
 
     config = copy.deepcopy(dict(config))
     schema = _schema()
+    _coerce_numbers(config, schema)
     validator_cls = jsonschema.validators.validator_for(schema)
 
     def fill_defaults(validator, properties, instance, schema_):
@@ -86,11 +135,24 @@ def apply_schema(config: Mapping[str, Any]) -> dict:
         yield from validator_cls.VALIDATORS["properties"](validator, properties, instance, schema_)
 
     filling = jsonschema.validators.extend(validator_cls, {"properties": fill_defaults})
+    _check_exact_types(config, schema)
     errors = sorted(filling(schema).iter_errors(config), key=lambda e: list(e.absolute_path))
     if errors:
         first = errors[0]
-        raise ConfigError(f"config key '{_path(first)}': {first.message}")
+        message = first.message
+        if "is not of type 'number'" in message:
+            message += " (write numbers as 0.01, 1.0e-2 or 1e-2)"
+        raise ConfigError(f"config key '{_path(first)}': {message}")
     return config
+
+
+def _check_box(d: int, n: int, key: str) -> None:
+    if not box_is_wide_enough(d, n):
+        raise ConfigError(
+            f"config key '{key}': N={n} gives a box of side {base_box_length(d, n):.2f} in d={d},"
+            f" too small for particles of diameter {largest_diameter(d)} (a particle would"
+            f" overlap two images of one partner; use N >= {smallest_n(d)})"
+        )
 
 
 def check_scene(config: Mapping[str, Any]) -> None:
@@ -110,14 +172,9 @@ def check_scene(config: Mapping[str, Any]) -> None:
                 f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
                 f" (a cluster is a particle and its m nearest neighbours; expected m <= N - 1)"
             )
-        box = base_box_length(d, n)
-        largest = largest_diameter(d)
-        if box <= 2 * largest:
-            raise ConfigError(
-                f"config key '{key}.N': N={n} gives a box of side {box:.2f} in d={d}, too small for"
-                f" particles of diameter {largest} (expected a box wider than {2 * largest};"
-                f" use N >= {_smallest_n(d) + 1})"
-            )
+        _check_box(d, n, f"{key}.N")
+    fig1 = config["figure1"]
+    _check_box(fig1["d"], fig1["N"], "figure1.N")
     pk = config["packing"]
     if not pk["P_floor"] < pk["P_start"] < pk["P_max"]:
         raise ConfigError(

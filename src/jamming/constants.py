@@ -14,6 +14,9 @@ import numpy as np
 # Packing fractions near jamming (docs/science.md section 2), used to size the box.
 PHI_JAMMING = {2: 0.84, 3: 0.64, 4: 0.46, 5: 0.31, 6: 0.20, 7: 0.13, 8: 0.078}
 
+# The random start of a ladder sits at phi = START_ABOVE_JAMMING phi_J.
+START_ABOVE_JAMMING = 1.03
+
 # 2D is a 50:50 bidisperse mixture of diameters 1 and 1.4; d >= 3 is monodisperse.
 BIDISPERSE_RATIO = 1.4
 
@@ -39,3 +42,20 @@ def base_box_length(d: int, n: int) -> float:
     """Box side that puts the unscaled diameters at phi_J."""
     vp = unit_ball_volume(d) * np.mean((0.5 * base_diameters(d, n)) ** d)
     return float((n * vp / PHI_JAMMING[d]) ** (1.0 / d))
+
+
+def box_is_wide_enough(d: int, n: int) -> bool:
+    """Whether N particles leave a box wider than twice the largest start diameter.
+
+    Below that a particle can overlap two periodic images of one partner, which the
+    minimum-image model of the pair potential cannot represent.
+    """
+    return base_box_length(d, n) > 2 * largest_diameter(d) * START_ABOVE_JAMMING
+
+
+def smallest_n(d: int) -> int:
+    """The smallest N with :func:`box_is_wide_enough` (and N >= d + 2)."""
+    n = d + 2
+    while not box_is_wide_enough(d, n):
+        n += 1
+    return n
