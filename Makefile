@@ -12,7 +12,7 @@ SCENES := config.yaml configs/ci.yaml configs/paper.yaml
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export MPLBACKEND := Agg
 
-.PHONY: figures test test-fast lint format-check dryrun report bench bench-quick bench-packings-peer clean venv
+.PHONY: figures test test-fast lint format-check dryrun report docs bench bench-quick bench-packings-peer clean venv
 
 venv: $(STAMP)
 
@@ -29,6 +29,12 @@ figures: $(STAMP)
 report: $(STAMP)
 	$(BIN)/snakemake --cores 1 --configfile config.yaml --report results/report.html
 
+# The numbers and figures of README.md and docs/ from a run of the default scene
+# (rule `docs`, workflow/rules/docs.smk; blocks whose source is missing stay as they are).
+docs: $(STAMP)
+	$(BIN)/snakemake --cores $(CORES) --configfile config.yaml
+	$(BIN)/snakemake --cores $(CORES) docs --configfile config.yaml
+
 test: $(STAMP) lint format-check dryrun
 	$(BIN)/python -m pytest -n $(CORES) --timeout 900
 
@@ -36,9 +42,11 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n $(CORES) -m "not slow and not cluster"
 
 lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/snakemake --lint --configfile configs/ci.yaml
 
 format-check: $(STAMP)
+	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/snakefmt --check Snakefile workflow/rules
 
 dryrun: $(STAMP)
@@ -62,7 +70,7 @@ bench-packings-peer: $(STAMP)
 	test -x $(PEER_VENV)/bin/python || $(PYTHON) -m venv $(PEER_VENV)
 	$(PEER_VENV)/bin/python -m pip install --quiet jax==0.10.2 jaxlib==0.10.2 jax-md==0.2.29
 	$(BIN)/python benchmarks/bench_packings.py --quick --only fire,peer \
-	  --peer-python $(PEER_VENV)/bin/python --out results/benchmarks/packings_vs_jaxmd.csv
+	  --peer-python $(PEER_VENV)/bin/python --out results/benchmarks
 
 clean:
 	rm -rf results .snakemake .numba_cache logs

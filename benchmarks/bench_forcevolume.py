@@ -1,24 +1,9 @@
-"""Work-precision benchmark of the force-volume methods (jamming.forcevolume).
+"""Work-precision benchmark of the force-volume methods (a wrapper of
+``jamming.forcevolume.workprecision``, which the workflow's work-precision rule runs too).
 
-For each method (exact, plain Monte Carlo at several sample sizes, the rare-event
-estimator at several population sizes) and each cone, the error of ln V (= relative
-error of V) against the wall time on one core, as Delta Z = k - 1 grows, and where each
-method stops working (refused, no hits, not converged).
-
-Cones:
-- closed form, non-simplicial and pinched like real packings: ``polygons``, j rotated
-  copies of a cone over a regular 8-gon of half-angle 0.15 (k = 3 j, m = 8 j facets,
-  P = p^j);
-- closed form, simplicial: ``equicorr``, k rows with pairwise correlation 1/2
-  (P = 1/(k+1)), and ``weyl``, the Weyl chamber A_(k) (P = 1/(k+1)!, a thin anisotropic
-  cone);
-- real packings: the Goodrich jammed packings of data/goodrich_packings (d = 2, N = 64 and
-  d = 3, N = 128 at p = 1e-4, Delta Z = 2..8; full mode adds d = 2 at p = 0.1, Delta Z = 46),
-  reference = the exact method where it runs.
-
-Outputs: results/benchmarks/forcevolume.csv (one row per cone x method x setting; times
-are medians of ``--repeats`` runs, the error is that of the first run) and the chart
-results/figures/work_precision_forcevolume.pdf/png (also results/benchmarks/forcevolume.png).
+Writes ``DIR/forcevolume.csv`` (one row per cone x method x setting, with provenance),
+the chart ``DIR/work_precision_forcevolume.pdf/png`` and, by the benchmarks' naming,
+the same chart as ``DIR/forcevolume.pdf/png``.
 
 Run ``NUMBA_NUM_THREADS=1 python benchmarks/bench_forcevolume.py --quick`` (a few
 minutes) or without ``--quick`` (larger k and more settings; about half an hour).
@@ -27,227 +12,40 @@ minutes) or without ``--quick`` (larger k and more settings; about half an hour)
 from __future__ import annotations
 
 import argparse
-import math
 import os
+import shutil
 import sys
-import time
-import warnings
 from pathlib import Path
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
-GOODRICH = REPO / "data" / "goodrich_packings"
-
-
-# ------------------------------------------------------------------------- cones
-
-
-def polygon_cone(n: int, half_angle: float):
-    from jamming.forcevolume import van_oosterom_strackee
-
-    ang = 2 * np.pi * np.arange(n) / n
-    rays = np.c_[np.sin(half_angle) * np.cos(ang), np.sin(half_angle) * np.sin(ang), np.full(n, np.cos(half_angle))]
-    normals = np.cross(rays, np.roll(rays, -1, axis=0))
-    omega = van_oosterom_strackee(np.broadcast_to([0, 0, 1.0], (n, 3)), rays, np.roll(rays, -1, axis=0)).sum()
-    return normals, math.log(omega / (4 * math.pi))
-
-
-def rotated(rows, seed):
-    from scipy.stats import ortho_group
-
-    k = rows.shape[1]
-    return rows @ ortho_group.rvs(k, random_state=seed) if k > 1 else rows
-
-
-def polygons_case(j: int):
-    """j copies of the 8-gon cone, block-diagonal, randomly rotated: (rows, log P)."""
-    normals, lp = polygon_cone(8, 0.15)
-    rows = np.zeros((8 * j, 3 * j))
-    for b in range(j):
-        rows[8 * b : 8 * b + 8, 3 * b : 3 * b + 3] = normals
-    return rotated(rows, 100 + j), j * lp
-
-
-def equicorr_case(k: int):
-    rows = np.linalg.cholesky(0.5 * (np.eye(k) + 1.0))
-    return rotated(rows, 200 + k), -math.log(k + 1)
-
-
-def weyl_case(m: int):
-    import scipy.linalg
-
-    rows = (np.eye(m + 1)[:-1] - np.eye(m + 1)[1:]) / math.sqrt(2)
-    return rows @ scipy.linalg.null_space(np.ones((1, m + 1))), -math.lgamma(m + 2)
-
-
-def goodrich_basis(name: str, i: int):
-    """The SSS basis and Delta Z of one Goodrich packing, from the rigidity stage."""
-    from jamming.io import load_goodrich
-    from jamming.rigidity import analyze
-
-    packing = load_goodrich(GOODRICH / name, i)
-    result = analyze(packing.positions, packing.diameters, packing.box_length)
-    return result.sss, result.delta_z
-
-
-# ------------------------------------------------------------------------ running
-
-
-def run_one(rows, method: str, setting: dict, repeats: int, seed: int):
-    """(status, log V, stated log SE, median seconds, note) of one method on one cone."""
-    from jamming.forcevolume import ExactRefused, InsufficientHits, solid_angle
-
-    times, first = [], None
-    for r in range(repeats):
-        start = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                res = solid_angle(rows, method=method, rng=seed + r, **setting)
-        except ExactRefused as exc:
-            return "refused", math.nan, math.nan, time.perf_counter() - start, str(exc)[:160]
-        except InsufficientHits as exc:
-            return "no_hits", math.nan, math.nan, time.perf_counter() - start, f"{exc.hits} hits"
-        times.append(time.perf_counter() - start)
-        if first is None:
-            first = res
-    status = "ok" if first.converged else "not_converged"
-    return status, first.log_value, first.log_stderr, float(np.median(times)), first.diagnostics.get("route", "")
-
-
-def settings(quick: bool):
-    mc = [1e5, 1e6] if quick else [1e4, 1e5, 1e6, 1e7]
-    re = [300, 1000] if quick else [250, 500, 1000, 2000, 4000]
-    out = [("exact", "default", {"time_budget": 60.0 if quick else 120.0})]
-    out += [("montecarlo", f"n={int(n):.0e}", {"n_samples": int(n)}) for n in mc]
-    out += [("rare_event", f"N={n}", {"n_particles": n, "n_runs": 4}) for n in re]
-    return out
-
-
-def cases(quick: bool):
-    from jamming.forcevolume import log_sphere_area
-
-    out = []
-    for j in ([1, 2] if quick else [1, 2, 3, 4]):
-        rows, lp = polygons_case(j)
-        out.append(("polygons", f"8-gon^{j}", rows, lp + log_sphere_area(rows.shape[1])))
-    for k in ([5, 20] if quick else [5, 20, 50, 101]):
-        rows, lp = equicorr_case(k)
-        out.append(("equicorr", f"rho=1/2 k={k}", rows, lp + log_sphere_area(k)))
-    for m in ([10] if quick else [10, 20, 40]):
-        rows, lp = weyl_case(m)
-        out.append(("weyl", f"A_{m}", rows, lp + log_sphere_area(m)))
-    packings = [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-4.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 1)]
-    if not quick:
-        packings += [("3d_bi_N128_Lp-4.0.nc", 9), ("3d_bi_N128_Lp-4.0.nc", 4), ("2d_polyuniform_N64_Lp-1.0.nc", 2)]
-    for name, i in packings:
-        F, dz = goodrich_basis(name, i)
-        out.append(("packing", f"{name[:2]} N={'64' if name.startswith('2d') else '128'} no.{i}", F, None))
-    return out
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small grid (a few minutes)")
-    parser.add_argument("--repeats", type=int, default=None, help="timing repeats (default 1 quick, 3 full)")
-    parser.add_argument("--out", type=Path, default=REPO / "results" / "benchmarks" / "forcevolume.csv")
-    parser.add_argument("--figure", type=Path, default=REPO / "results" / "figures" / "work_precision_forcevolume.pdf")
+    parser.add_argument(
+        "--repeats", type=int, default=None, help="timing repeats (default 1 quick, 3 full)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=REPO / "results" / "benchmarks", help="output folder"
+    )
+    parser.add_argument(
+        "--references",
+        type=Path,
+        default=REPO / "data" / "goodrich_packings",
+        help="folder of the Goodrich reference packings",
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    repeats = args.repeats or (1 if args.quick else 3)
 
-    import pandas as pd
+    from jamming.forcevolume.workprecision import CHART, work_precision
+    from jamming.io import provenance
 
-    from jamming.io import provenance, write_csv
-
-    rows_out = []
-    for family, label, rows, log_true in cases(args.quick):
-        k = rows.shape[1]
-        results = {}
-        for method, setting_label, setting in settings(args.quick):
-            status, log_v, log_se, sec, note = run_one(rows, method, setting, repeats, seed=7)
-            results[(method, setting_label)] = (status, log_v, log_se, sec, note)
-            print(f"{family:9s} {label:22s} k={k:3d} {method:10s} {setting_label:8s} {status:13s} "
-                  f"log V={log_v:10.4f} +- {log_se:8.2g}  {sec:8.3f} s  {note[:60]}", flush=True)
-        if log_true is None:  # real packing: the exact method is the reference where it ran
-            ex = results[("exact", "default")]
-            log_true = ex[1] if ex[0] == "ok" else math.nan
-            ref = "exact" if ex[0] == "ok" else "none"
-        else:
-            ref = "closed_form"
-        exact_sec = results[("exact", "default")][3] if results[("exact", "default")][0] == "ok" else math.nan
-        for (method, setting_label), (status, log_v, log_se, sec, note) in results.items():
-            err = abs(log_v - log_true) if np.isfinite(log_v) and np.isfinite(log_true) else math.nan
-            rows_out.append({
-                "family": family, "case": label, "k": k, "delta_z": k - 1, "method": method,
-                "setting": setting_label, "status": status, "log_V_true": log_true, "reference": ref,
-                "log_V": log_v, "log_stderr": log_se, "abs_err_log_V": err,
-                "z_score": err / log_se if log_se and np.isfinite(err) and log_se > 0 else math.nan,
-                "seconds": sec, "seconds_over_exact": sec / exact_sec if np.isfinite(exact_sec) else math.nan,
-                "repeats": repeats, "note": note,
-            })
-    frame = pd.DataFrame(rows_out)
-    write_csv(args.out, frame, "benchmark", provenance(None, 0, benchmark="forcevolume", quick=bool(args.quick)))
-    print(f"wrote {args.out}")
-    plot(frame, args.figure)
+    record = provenance(None, 0, benchmark="forcevolume", quick=bool(args.quick))
+    work_precision(args.out, args.references, quick=args.quick, record=record, repeats=args.repeats)
+    for suffix in (".pdf", ".png"):
+        shutil.copyfile(args.out / f"{CHART}{suffix}", args.out / f"forcevolume{suffix}")
     return 0
-
-
-# -------------------------------------------------------------------------- chart
-
-
-def plot(frame, pdf_path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    markers = {"exact": "s", "montecarlo": "o", "rare_event": "^"}
-    colors = {"exact": "k", "montecarlo": "tab:blue", "rare_event": "tab:red"}
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
-    floor = 1e-10
-    for ax, fams, title in ((axes[0], ("polygons", "equicorr", "weyl"), "closed-form cones"),
-                            (axes[1], ("packing",), "real packings (reference: exact, drawn at the floor)")):
-        sub = frame[frame.family.isin(fams)]
-        for method in markers:
-            s = sub[sub.method == method]
-            ok = s[s.status.isin(["ok", "not_converged"]) & np.isfinite(s.abs_err_log_V)]
-            sc = ax.scatter(ok.seconds, np.maximum(ok.abs_err_log_V, floor), c=ok.delta_z, cmap="viridis",
-                            marker=markers[method], edgecolors=colors[method], s=45, vmin=0,
-                            vmax=max(1, frame.delta_z.max()), label=method)
-            bad = s[~s.status.isin(["ok", "not_converged"])]
-            ax.scatter(bad.seconds, np.full(len(bad), 3.0), marker="x", color=colors[method], s=40)
-        ax.axhline(3.0, color="0.7", lw=0.8)
-        ax.text(0.02, 0.97, "x: failed / refused", fontsize=8, color="0.4", transform=ax.transAxes, va="top")
-        ax.axhline(0.1, color="0.5", ls=":", lw=0.8)
-        ax.set(xscale="log", yscale="log", xlabel="wall time on one core [s]", ylabel="|error of ln V|",
-               title=title, ylim=(floor / 2, 10))
-        ax.legend(fontsize=8, loc="lower left")
-    fig.colorbar(sc, ax=axes[1], label="Delta Z = k - 1 (marker fill)")
-    ax = axes[2]
-    default = {"exact": "default", "montecarlo": frame[frame.method == "montecarlo"].setting.iloc[-1],
-               "rare_event": frame[frame.method == "rare_event"].setting.iloc[-1]}
-    for method, setting in default.items():
-        s = frame[(frame.method == method) & (frame.setting == setting)].sort_values("delta_z")
-        s = s[s.reference != "exact"] if method == "exact" else s  # the reference itself
-        ok = s[np.isfinite(s.abs_err_log_V)]
-        ax.scatter(ok.delta_z, np.maximum(ok.abs_err_log_V, floor), marker=markers[method], color=colors[method],
-                   label=f"{method} ({setting})")
-        bad = s[~s.status.isin(["ok", "not_converged"])]
-        ax.scatter(bad.delta_z, np.full(len(bad), 3.0), marker="x", color=colors[method], s=50)
-    ax.axhline(0.1, color="0.5", ls=":", lw=0.8)
-    ax.set(yscale="log", xlabel="Delta Z = k - 1", ylabel="|error of ln V|", ylim=(floor / 2, 10),
-           title="error vs Delta Z (x: method stopped)")
-    ax.legend(fontsize=8)
-    pdf_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(pdf_path)
-    fig.savefig(pdf_path.with_suffix(".png"), dpi=120)
-    bench_png = REPO / "results" / "benchmarks" / "forcevolume.png"
-    bench_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(bench_png, dpi=120)
-    plt.close(fig)
-    print(f"wrote {pdf_path} and {pdf_path.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

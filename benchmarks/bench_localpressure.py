@@ -10,8 +10,8 @@ packing being minimised). Timed, medians of ``--repeats`` (single thread):
 - baseline ``brute_force``: all-pairs minimum-image distances + argpartition per centre
   (NumPy), measured on 200 centres and scaled to the same number of distinct centres.
 
-Writes results/benchmarks/localpressure.csv and results/benchmarks/localpressure.png.
-``--quick`` uses N = 1024 and 3 repeats.
+Writes ``DIR/localpressure.csv`` (with provenance) and ``DIR/localpressure.{png,pdf}``
+(``--out DIR``, default results/benchmarks). ``--quick`` uses N = 1024 and 3 repeats.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from jamming import io
 from jamming.localpressure import (
     cluster_force_moments,
     cluster_members,
@@ -31,6 +32,7 @@ from jamming.localpressure import (
     local_pressures,
     particle_force_moments,
 )
+from jamming.packings.space import minimum_image
 
 
 def random_packing(n, d, phi, rng):
@@ -42,8 +44,7 @@ def random_packing(n, d, phi, rng):
 def brute_force(pos, box, centers, g, m):
     out = np.empty(len(centers))
     for a, c in enumerate(centers):
-        sep = pos - pos[c]
-        sep -= box * np.round(sep / box)
+        sep = minimum_image(pos - pos[c], box)
         r2 = np.einsum("ij,ij->i", sep, sep)
         out[a] = g[np.argpartition(r2, m)[: m + 1]].sum()
     return out
@@ -61,7 +62,9 @@ def median_time(fn, repeats):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default="results")
+    parser.add_argument(
+        "--out", default="results/benchmarks", help="output folder (default: %(default)s)"
+    )
     args = parser.parse_args(argv)
     n, d, m, n_clusters = (1024, 5, 50, 10_000) if args.quick else (4096, 5, 50, 10_000)
     repeats = 3 if args.quick else 7
@@ -72,8 +75,12 @@ def main(argv=None) -> int:
     g = particle_force_moments(pos, diam, box)
     rows = [
         ("contacts+moments", median_time(lambda: particle_force_moments(pos, diam, box), repeats)),
-        ("clusters", median_time(lambda: cluster_force_moments(g, cluster_members(pos, box, unique, m)),
-                                 repeats)),
+        (
+            "clusters",
+            median_time(
+                lambda: cluster_force_moments(g, cluster_members(pos, box, unique, m)), repeats
+            ),
+        ),
         ("total", median_time(lambda: local_pressures(pos, diam, box, m, 0.33, centers), repeats)),
     ]
     sub = unique[:200]
@@ -91,13 +98,17 @@ def main(argv=None) -> int:
     base = frame.loc[frame.part == "brute_force (scaled)", "seconds_median"].item()
     frame["speedup_vs_brute_force"] = base / frame["seconds_median"]
     print(frame.to_string(index=False))
-    print(f"total {total:.3f} s for {n_clusters} clusters (N={n}, d={d}, m={m}); goal < 1 s;"
-          f" {base / total:.1f}x faster than brute force")
-    from jamming import io
-
-    out = Path(args.out) / "benchmarks"
-    io.write_csv(out / "localpressure.csv", frame, "benchmark",
-                 io.provenance(None, 0, benchmark="localpressure", quick=args.quick))
+    print(
+        f"total {total:.3f} s for {n_clusters} clusters (N={n}, d={d}, m={m}); goal < 1 s;"
+        f" {base / total:.1f}x faster than brute force"
+    )
+    out = Path(args.out)
+    io.write_csv(
+        out / "localpressure.csv",
+        frame,
+        "benchmark",
+        io.provenance(None, 0, benchmark="localpressure", quick=args.quick),
+    )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -110,7 +121,8 @@ def main(argv=None) -> int:
     ax.set_xlabel("seconds (median, one thread)")
     ax.set_title(f"local pressures: N={n}, d={d}, m={m}, {n_clusters} clusters", fontsize=9)
     ax.legend(fontsize=8)
-    fig.savefig(out / "localpressure.png", dpi=150)
+    for ext in ("png", "pdf"):
+        fig.savefig(out / f"localpressure.{ext}", dpi=150)
     plt.close(fig)
     return 0
 

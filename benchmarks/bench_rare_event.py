@@ -1,20 +1,20 @@
 """Benchmark of jamming.forcevolume.rare_event on physics-like force cones and closed-form cones.
 
-Physics-like cones (make_problem_F, as in the force-volume methods study summarised in README.md (Force volume)):
-a random k-dim subspace of R^n that contains a positive force vector v0, v0 ~ Exp(1)
-("exp", pinched cones) or U(0.5, 1.5) ("unif"); A = normalised rows of F = QR([v0, G]).
-There is no closed form, so accuracy is judged by agreement between a default run and
-a check run with 2x the particles and finer tempering; closed-form cones give the bias.
+Physics-like cones (``jamming.testsystems.force_cone``): a random k-dim subspace of R^n
+that contains a positive force vector v0, v0 ~ Exp(1) ("exp", pinched cones) or
+U(0.5, 1.5) ("unif"); A = normalised rows of F = QR([v0, G]) (docs/science.md section 8).
+There is no closed form, so accuracy is judged by agreement between a default run and a
+check run with 2x the particles; closed-form cones give the bias.
 
-Writes results/benchmarks/rare_event.csv and results/benchmarks/rare_event.png.
-Usage: python benchmarks/bench_rare_event.py [--quick]
+Writes DIR/rare_event.csv (with provenance; rewritten after every cone, so partial
+results survive) and DIR/rare_event.png/pdf; DIR is ``--out`` (default results/benchmarks).
+Usage: python benchmarks/bench_rare_event.py [--quick] [--out DIR]
 Set NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 for one-core numbers.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -22,19 +22,10 @@ import numpy as np
 import pandas as pd
 
 from jamming.forcevolume.rare_event import log_cone_probability
+from jamming.io import provenance, write_csv
+from jamming.testsystems import force_cone, orthant, weyl_a
 
-
-def make_problem_F(n, k, rng, model="exp"):
-    v0 = rng.exponential(size=n) if model == "exp" else rng.uniform(0.5, 1.5, size=n)
-    F, _ = np.linalg.qr(np.column_stack([v0, rng.standard_normal((n, k - 1))]))
-    if F[:, 0].sum() < 0:
-        F = -F
-    return F / np.linalg.norm(F, axis=1)[:, None]
-
-
-def weyl_a(m):
-    G = np.eye(m) - 0.5 * (np.eye(m, k=1) + np.eye(m, k=-1))
-    return np.linalg.cholesky(G)
+REPO = Path(__file__).resolve().parents[1]
 
 
 def run(name, A, truth, settings, seed, rows):
@@ -55,7 +46,7 @@ def run(name, A, truth, settings, seed, rows):
                     else 0.0
                 ),
                 log_p=r.log_p,
-                log_p_stderr=r.log_p_stderr,
+                log_p_err=r.log_stderr,
                 std_run_log_p=r.diagnostics.get("std_run_log_p", 0.0),
                 truth=truth,
                 error=(r.log_p - truth) if truth is not None else np.nan,
@@ -68,21 +59,22 @@ def run(name, A, truth, settings, seed, rows):
         print(pd.DataFrame(rows[-1:]).to_string(header=len(rows) == 1, index=False), flush=True)
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes only (about a minute)")
-    ap.add_argument("--out", default="results/benchmarks")
-    args = ap.parse_args()
+    ap.add_argument(
+        "--out", type=Path, default=REPO / "results" / "benchmarks", help="output folder"
+    )
+    args = ap.parse_args(argv)
     small = ("N500", dict(n_particles=500, n_runs=4))
     default = ("N1000", dict(n_particles=1000, n_runs=4))
     rows = []
     big = []
+    settings = [small, default]
     if args.quick:
-        settings = [small, default]
         cases = [("exp", 10, 100), ("unif", 10, 100), ("exp", 20, 200)]
-        closed = [("weyl_A20", weyl_a(20), -math.lgamma(22))]
+        closed = [("weyl_A20", *weyl_a(20))]
     else:
-        settings = [small, default]
         cases = [
             ("exp", 10, 100),
             ("unif", 10, 100),
@@ -95,19 +87,16 @@ def main():
         ]
         # Delta Z = 100 with 3000 contacts: N = 500 only, to keep the run short
         big = [("exp", 101, 3000), ("unif", 101, 3000)]
-        closed = [
-            ("orthant100", np.eye(100), -100 * math.log(2)),
-            ("weyl_A50", weyl_a(50), -math.lgamma(52)),
-        ]
+        closed = [("orthant100", *orthant(100)), ("weyl_A50", *weyl_a(50))]
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    record = provenance(None, 1, benchmark="rare_event", quick=bool(args.quick))
 
     def save():
-        pd.DataFrame(rows).to_csv(out / "rare_event.csv", index=False)  # partial results survive
+        write_csv(out / "rare_event.csv", pd.DataFrame(rows), "benchmark", record)
 
     def physics(model, k, n, todo):
         # one seed per cone, so that each cone can be rebuilt on its own
-        A = make_problem_F(n, k, np.random.default_rng([k, n, model == "exp"]), model)
+        A = force_cone(n, k, np.random.default_rng([k, n, model == "exp"]), model)
         run(f"{model}_k{k}_n{n}", A, None, todo, 1, rows)
         save()
 
@@ -118,23 +107,22 @@ def main():
         save()
     for model, k, n in big:
         physics(model, k, n, [small])
+    save()
     df = pd.DataFrame(rows)
-    df.to_csv(out / "rare_event.csv", index=False)
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4), tight_layout=True)
+    ax = fig.subplots()
     for setting, marker in [("N500", "o"), ("N1000", "s")]:
         d = df[df.setting == setting]
-        ax.scatter(d.cpu_seconds, d.log_p_stderr, marker=marker, label=setting)
+        ax.scatter(d.cpu_seconds, d.log_p_err, marker=marker, label=setting)
         for _, r in d.iterrows():
-            ax.annotate(r.cone, (r.cpu_seconds, r.log_p_stderr), fontsize=6)
+            ax.annotate(r.cone, (r.cpu_seconds, r.log_p_err), fontsize=6)
     ax.set(xscale="log", yscale="log", xlabel="CPU seconds (4 runs)", ylabel="stated SE of ln P")
     ax.legend()
-    fig.tight_layout()
     fig.savefig(out / "rare_event.png", dpi=120)
+    fig.savefig(out / "rare_event.pdf")
+    print(f"wrote {out / 'rare_event.csv'} and {out / 'rare_event.png'}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Benchmark of the rigidity stage: seconds and peak memory of the SSS basis against N and d,
-sparse route against dense SVD (speed and accuracy), written to
-results/benchmarks/rigidity.csv and a chart results/benchmarks/rigidity.png.
+sparse route against dense SVD (speed and accuracy), written to ``DIR/rigidity.csv``
+(with provenance) and a chart ``DIR/rigidity.png`` (+ ``.pdf``), ``--out DIR`` (default
+results/benchmarks).
 
 Test networks. Real ladder packings at N = 4096 take hours, so the networks here are
 made cheaply and say so in the CSV (`source` column):
@@ -19,7 +20,8 @@ Each configuration runs in a fresh subprocess (spawn), which reports wall second
 its peak resident memory (ru_maxrss, includes the ~100 MB interpreter + numpy baseline).
 Times are medians of ``--repeats`` runs. Run: ``python benchmarks/bench_rigidity.py
 --quick`` (about a minute) or without ``--quick`` (tens of minutes: N up to 4096, d up
-to 5, Delta Z up to 50; dense SVD only where d N <= --dense-max-columns).
+to 5, Delta Z up to 50; dense SVD only where d N <= --dense-max-columns). The networks
+are cached in ``DIR/rigidity_networks/``.
 """
 
 from __future__ import annotations
@@ -35,7 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
+from jamming.constants import PHI_JAMMING, base_diameters, unit_ball_volume
 from jamming.packings.contacts import shrink_to_delta_z
+from jamming.packings.space import minimum_image
 
 REPO = Path(__file__).resolve().parents[1]
 GOODRICH = REPO / "data" / "goodrich_packings"
@@ -52,8 +56,7 @@ def _energy_gradient(x, n, d, box, diameters):
     wrapped[wrapped >= box] = 0.0
     pairs = cKDTree(wrapped, boxsize=box).query_pairs(diameters.max(), output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
-    sep = x[j] - x[i]
-    sep -= box * np.round(sep / box)
+    sep = minimum_image(x[j] - x[i], box)
     r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
     sigma = 0.5 * (diameters[i] + diameters[j])
     touching = r < sigma
@@ -61,36 +64,31 @@ def _energy_gradient(x, n, d, box, diameters):
     overlap = 1.0 - r / sigma
     grad_j = -(2.0 * overlap / (sigma * r))[:, None] * sep
     g = np.stack(
-        [np.bincount(j, grad_j[:, a], n) - np.bincount(i, grad_j[:, a], n) for a in range(d)], axis=1
+        [np.bincount(j, grad_j[:, a], n) - np.bincount(i, grad_j[:, a], n) for a in range(d)],
+        axis=1,
     )
     return float(np.sum(overlap**2)), g.ravel()
-
-
-def base_diameters(d: int, n: int) -> np.ndarray:
-    """The scene's particles: 50:50 of 1 and 1.4 in 2D, monodisperse 1 for d >= 3."""
-    if d == 2:
-        return np.where(np.arange(n) < n // 2, 1.0, 1.4)
-    return np.ones(n)
 
 
 def minimised_packing(d: int, n: int, seed: int, cache: Path):
     """A random packing at phi_J + 0.02 minimised with L-BFGS (cached as .npz)."""
     import scipy.optimize
 
-    from jamming.constants import PHI_JAMMING
-
     diameters = base_diameters(d, n)
     path = cache / f"d{d}_N{n}_seed{seed}.npz"
     if path.exists():
         z = np.load(path)
         return z["positions"], diameters, float(z["box"])
-    unit_ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
-    volume = unit_ball * np.sum((diameters / 2) ** d)
+    volume = unit_ball_volume(d) * np.sum((diameters / 2) ** d)
     box = (volume / (PHI_JAMMING[d] + 0.02)) ** (1 / d)
     rng = np.random.default_rng(seed)
     x0 = rng.uniform(0, box, n * d)
     res = scipy.optimize.minimize(
-        _energy_gradient, x0, args=(n, d, box, diameters), jac=True, method="L-BFGS-B",
+        _energy_gradient,
+        x0,
+        args=(n, d, box, diameters),
+        jac=True,
+        method="L-BFGS-B",
         options=dict(maxiter=3000, gtol=1e-9, ftol=1e-30, maxcor=20),
     )
     positions = res.x.reshape(n, d)
@@ -163,12 +161,31 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small grid, about a minute")
     parser.add_argument("--repeats", type=int, default=None)
-    parser.add_argument("--dense-max-columns", type=int, default=None,
-                        help="run dense SVD only where d N_stable is at most this")
-    parser.add_argument("--dims", type=int, nargs="*", default=None,
-                        help="only these d (rows of other d in an existing CSV are kept)")
-    parser.add_argument("--out", type=Path, default=REPO / "results" / "benchmarks" / "rigidity.csv")
+    parser.add_argument(
+        "--dense-max-columns",
+        type=int,
+        default=None,
+        help="run dense SVD only where d N_stable is at most this",
+    )
+    parser.add_argument(
+        "--dims",
+        type=int,
+        nargs="*",
+        default=None,
+        help="only these d (rows of other d in an existing CSV are kept)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks"),
+        help="output folder: DIR/rigidity.csv and .png/.pdf (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
+    if args.out.suffix == ".csv":
+        parser.error(
+            f"--out {args.out}: expected a folder (the files are <folder>/rigidity.csv, .png)"
+        )
+    csv_path = args.out / "rigidity.csv"
 
     import pandas as pd
 
@@ -185,12 +202,16 @@ def main(argv=None) -> int:
         dense_max = args.dense_max_columns or 3200
     if args.dims:
         grid = [g for g in grid if g[0] in args.dims]
-    cache = args.out.parent / "rigidity_networks"
+    cache = args.out / "rigidity_networks"
     rows = []
 
     def record_row(source, d, n, target, method, m, extra=None):
         row = dict(
-            source=source, d=d, N=n, target_delta_z=target, method=method,
+            source=source,
+            d=d,
+            N=n,
+            target_delta_z=target,
+            method=method,
             **{k: v for k, v in m.items() if k not in ("singular_values", "sss")},
         )
         row.update(extra or {})
@@ -208,10 +229,27 @@ def main(argv=None) -> int:
             sparse = measure(positions, diameters, box, "sparse", repeats, keep_basis=True)
             extra = dict(
                 span_distance=rg.span_distance(sparse["sss"], dense["sss"]),
-                sv_rel_diff=float(np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))),
+                sv_rel_diff=float(
+                    np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))
+                ),
             )
-            record_row(f"goodrich:{name}", positions.shape[1], len(positions), dense["delta_z"], "dense", dense)
-            record_row(f"goodrich:{name}", positions.shape[1], len(positions), sparse["delta_z"], "sparse", sparse, extra)
+            record_row(
+                f"goodrich:{name}",
+                positions.shape[1],
+                len(positions),
+                dense["delta_z"],
+                "dense",
+                dense,
+            )
+            record_row(
+                f"goodrich:{name}",
+                positions.shape[1],
+                len(positions),
+                sparse["delta_z"],
+                "sparse",
+                sparse,
+                extra,
+            )
 
     for d, n, target in grid:
         start = time.perf_counter()
@@ -233,28 +271,34 @@ def main(argv=None) -> int:
         if diameters is None:
             continue
         # One run where a single one takes a minute or more (d N > 8192).
-        sparse = measure(positions, diameters, box, "sparse", repeats if d * n <= 8192 else 1, keep_basis=True)
+        sparse = measure(
+            positions, diameters, box, "sparse", repeats if d * n <= 8192 else 1, keep_basis=True
+        )
         record_row("pruned", d, n, target, "sparse", sparse, dict(network_seconds=made))
         if d * sparse["n_stable"] <= dense_max and (target == grid[0][2] or args.quick):
             dense = measure(positions, diameters, box, "dense", 1, keep_basis=True)
             extra = dict(
                 span_distance=rg.span_distance(sparse["sss"], dense["sss"])
-                if sparse["sss"] is not None and dense["sss"] is not None else math.nan,
-                sv_rel_diff=float(np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))),
+                if sparse["sss"] is not None and dense["sss"] is not None
+                else math.nan,
+                sv_rel_diff=float(
+                    np.max(np.abs(sparse["singular_values"] / dense["singular_values"] - 1))
+                ),
                 speedup=dense["seconds"] / sparse["seconds"],
             )
             record_row("pruned", d, n, target, "dense", dense, extra)
 
     frame = pd.DataFrame(rows)
-    if args.dims and args.out.exists():
+    if args.dims and csv_path.exists():
         from jamming.io import read_csv
 
-        old, _ = read_csv(args.out, "benchmark")
+        old, _ = read_csv(csv_path, "benchmark")
         keep = old[~((old["source"] == "pruned") & old["d"].isin(args.dims))]
         frame = pd.concat([keep, frame], ignore_index=True)
-    write_csv(args.out, frame, "benchmark", provenance(None, 0, benchmark="rigidity", quick=bool(args.quick)))
-    chart(frame, args.out.with_suffix(".png"))
-    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
+    record = provenance(None, 0, benchmark="rigidity", quick=bool(args.quick))
+    write_csv(csv_path, frame, "benchmark", record)
+    chart(frame, csv_path.with_suffix(".png"))
+    print(f"wrote {csv_path} and {csv_path.with_suffix('.png')} (.pdf)")
     return 0
 
 
@@ -270,7 +314,8 @@ def chart(frame, path: Path) -> None:
     for (d, method, target), sub in pruned.groupby(["d", "method", "target_delta_z"]):
         sub = sub.sort_values("N")
         style = dict(
-            color=colors.get(d, "k"), ls="-" if method == "sparse" else "--",
+            color=colors.get(d, "k"),
+            ls="-" if method == "sparse" else "--",
             marker="o" if target == pruned["target_delta_z"].min() else "^",
             label=f"{method} d={d} dZ~{target}",
         )
@@ -289,6 +334,7 @@ def chart(frame, path: Path) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
+    fig.savefig(path.with_suffix(".pdf"))
     plt.close(fig)
 
 

@@ -3,13 +3,15 @@
 Runs in its own virtual environment (never the project's), e.g.
 
     python -m venv /tmp/jaxmd-venv && /tmp/jaxmd-venv/bin/pip install jax jax-md numpy
-    /tmp/jaxmd-venv/bin/python benchmarks/peer_jaxmd.py --out results/benchmarks/packings_peer.csv
+    /tmp/jaxmd-venv/bin/python benchmarks/peer_jaxmd.py --out results/benchmarks
 
-and writes one CSV row per (d, N): seconds per FIRE iteration (float64, neighbour list
+and writes ``DIR/packings_peer.csv``, one CSV row per (d, N): seconds per FIRE iteration (float64, neighbour list
 updated every step as jax-md recommends), iterations and seconds to the residual
 max|F_i| / mean contact force <= tolerance (or the residual reached when the budget runs
 out). ``benchmarks/bench_packings.py`` reads that file, when present, and reports our
 FIRE's per-iteration time and time-to-tolerance against it, measured in its own run.
+This script runs in jax-md's venv, without the jamming package, so it writes its CSV
+itself, in the same layout as ``jamming.io.write_csv`` (``# key: value`` provenance lines).
 
 The start is the one bench_packings uses: numpy default_rng(seed) uniform positions in
 the box that puts the unscaled diameters at phi_J, diameters scaled to 1.03 phi_J.
@@ -22,7 +24,9 @@ import argparse
 import csv
 import math
 import os
+import platform
 import time
+from datetime import UTC, datetime
 
 os.environ.setdefault("JAX_ENABLE_X64", "1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -45,7 +49,7 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
     import jax
     import jax.numpy as jnp
     from jax import lax
-    from jax_md import energy, minimize, partition, space
+    from jax_md import energy, minimize, space
 
     jax.config.update("jax_enable_x64", True)
     x, diam, box = start(d, n, seed)
@@ -58,8 +62,14 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
     else:
         kw = dict(sigma=float(diam[0]))
     neighbor_fn, energy_fn = energy.soft_sphere_neighbor_list(
-        displacement, box, epsilon=2.0, alpha=2.0, dr_threshold=0.15,
-        capacity_multiplier=1.5, fractional_coordinates=False, **kw,
+        displacement,
+        box,
+        epsilon=2.0,
+        alpha=2.0,
+        dr_threshold=0.15,
+        capacity_multiplier=1.5,
+        fractional_coordinates=False,
+        **kw,
     )
     R = jnp.array(x)
     nbrs = neighbor_fn.allocate(R)
@@ -74,6 +84,7 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
             state, nbrs = carry
             nbrs = nbrs.update(state.position)
             return apply(state, neighbor=nbrs), nbrs
+
         return lax.fori_loop(0, chunk, body, (state, nbrs))
 
     def residual(R):
@@ -104,13 +115,25 @@ def run(d, n, tolerance, max_iterations, chunk, seed=0):
             nbrs = neighbor_fn.allocate(state.position)
         res = residual(state.position)
     t_per = seconds / its
-    return dict(d=d, N=n, seconds_per_iteration=t_per, iterations=its, seconds=seconds,
-                residual=res, tolerance=tolerance, reached=bool(res <= tolerance))
+    return dict(
+        d=d,
+        N=n,
+        seconds_per_iteration=t_per,
+        iterations=its,
+        seconds=seconds,
+        residual=res,
+        tolerance=tolerance,
+        reached=bool(res <= tolerance),
+    )
 
 
 def main():
     parser = argparse.ArgumentParser(description="jax-md FIRE peer benchmark (CPU, float64)")
-    parser.add_argument("--out", default="results/benchmarks/packings_peer.csv")
+    parser.add_argument(
+        "--out",
+        default="results/benchmarks",
+        help="folder of packings_peer.csv (default results/benchmarks)",
+    )
     parser.add_argument("--cases", default="3:1024,2:1024,5:1024", help="d:N list")
     parser.add_argument("--tolerance", type=float, default=1e-10)
     parser.add_argument("--max-iterations", type=int, default=200_000)
@@ -122,13 +145,39 @@ def main():
         row = run(d, n, args.tolerance, args.max_iterations, args.chunk)
         print(row, flush=True)
         rows.append(row)
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w", newline="") as fh:
-        fh.write("# jamming_kind: benchmark_peer\n# peer: jax-md FIRE (CPU, float64)\n")
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+    if args.out.endswith(".csv"):
+        parser.error(
+            f"--out {args.out}: expected a folder (the file is <folder>/packings_peer.csv)"
+        )
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "packings_peer.csv")
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", newline="") as fh:
+        fh.write("# jamming_kind: benchmark_peer\n")
+        for key, value in provenance().items():
+            fh.write(f"# {key}: {value}\n")
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    print(f"wrote {args.out}")
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+
+
+def provenance() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    record = {
+        "peer": "jax-md FIRE (CPU, float64)",
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+    }
+    for package in ("jax", "jaxlib", "jax-md", "numpy"):
+        try:
+            record[package] = version(package)
+        except PackageNotFoundError:
+            record[package] = "not installed"
+    return record
 
 
 if __name__ == "__main__":

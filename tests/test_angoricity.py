@@ -1,7 +1,9 @@
-"""Angoricity estimators on synthetic data with known answers (notes T1-T9).
+"""Angoricity estimators on synthetic data with known answers (docs/science.md section 9,
+cases T1-T9).
 
 Gamma-distributed local pressures Pi ~ Gamma(k, rate alpha) are exactly of the form
-Omega(Pi) exp(-alpha Pi) with Omega = Pi^(k-1): the rate is the angoricity.
+Omega(Pi) exp(-alpha Pi) with Omega = Pi^(k-1): the rate is the angoricity (the ladders
+are in jamming.testsystems.ladders).
 """
 
 from __future__ import annotations
@@ -23,26 +25,26 @@ from jamming.angoricity import (
     chain,
     fit_angoricity,
     fit_curve,
+    load_curve,
+    load_fit,
     logistic_newton,
     pair_difference,
+    write_fit,
+)
+from jamming.estimate import Estimate
+from jamming.testsystems.ladders import (
+    LADDER_A,
+    LADDER_P_C,
+    LADDER_SHAPE,
+    SyntheticSeries,
+    gamma_ladder,
+    gamma_pair_sd,
+    gaussian_tail_samples,
+    ladder_alpha,
+    lattice_cluster_samples,
 )
 
-K = 70  # shape: A = 0.7 d m with d = 2, m = 50
-A_TRUE, PC_TRUE = 70.0, 1e-3
-
-
-def alpha_model(P, A=A_TRUE, Pc=PC_TRUE):
-    P = np.asarray(P, dtype=float)
-    return A * (1 / P + 1 / np.sqrt(Pc * P))
-
-
-def gamma_ladder(rng, P, n, k=K):
-    return [rng.gamma(k, 1.0 / a, n) for a in alpha_model(P)]
-
-
-def theory_sd(n, k=K, alpha=70.0):
-    """Cramer-Rao SD of Delta alpha for two gammas: sqrt(2/n) / sigma_Pi."""
-    return math.sqrt(2.0 / n) / (math.sqrt(k) / alpha)
+K, A_TRUE, PC_TRUE = LADDER_SHAPE, LADDER_A, LADDER_P_C  # A = 0.7 d m with d = 2, m = 50
 
 
 # ------------------------------------------------------------------ logistic kernel
@@ -76,12 +78,14 @@ def test_pair_recovers_difference_within_stated_uncertainty(method):
     rng = np.random.default_rng(11)
     n, a1, a2 = 5000, 70.0, 70.0 / 1.023
     r = pair_difference(rng.gamma(K, 1 / a1, n), rng.gamma(K, 1 / a2, n), method)
-    sd = theory_sd(n)
+    sd = gamma_pair_sd(n)
     assert abs(r.value - (a2 - a1)) < 4 * sd
     # The stated (iid) stderr is the Cramer-Rao one for these independent samples.
     assert r.stderr == pytest.approx(sd, rel=0.15)
     assert r.diagnostics.separation == pytest.approx(0.023 * math.sqrt(K), rel=0.3)
     assert not r.diagnostics.shape_changed
+    # One estimate shape: value, stderr, converged, diagnostics.
+    assert isinstance(r, Estimate) and r.converged and r.method == method
 
 
 @pytest.mark.slow
@@ -108,7 +112,7 @@ P_LADDER = np.logspace(-4, -2, 41)  # 20 per decade, crossover inside
 def test_ladder_recovers_A_and_Pc_logistic_and_variance():
     rng = np.random.default_rng(5)
     states = gamma_ladder(rng, P_LADDER, 5000)
-    truth = alpha_model(P_LADDER)
+    truth = ladder_alpha(P_LADDER)
     span = truth[0] - truth[-1]
     for method in ("logistic", "variance"):
         lad = chain(states, P_LADDER, method, shape_test=False)
@@ -129,30 +133,19 @@ def test_histogram_bias_is_visible_and_logistic_is_not():
     hist10 = chain(states, P, "histogram", bins=10, shape_test=False)
     hist30 = chain(states, P, "histogram", bins=30, shape_test=False)
     logi = chain(states, P, "logistic", shape_test=False)
-    true_end = alpha_model(P)[-1] - alpha_model(P)[0]
+    true_end = ladder_alpha(P)[-1] - ladder_alpha(P)[0]
     # Measured over seeds 0-3: 10 bins 9-14% low, 30 bins 23-33% low, logistic +0-2%.
     assert hist10.alpha[-1] / true_end < 0.95
     assert hist30.alpha[-1] / true_end < 0.85
     assert logi.alpha[-1] / true_end == pytest.approx(1.0, abs=0.03)
 
 
-def sample_gaussian_tail(rng, alpha, n, c, k=K):
-    """Inverse-CDF samples of g(Pi) = Pi^(k-1) exp(-c Pi^2) tilted by exp(-alpha Pi)."""
-    mean = k / alpha
-    grid = np.linspace(mean * 0.2, mean * 2.5, 20001)
-    logp = (k - 1) * np.log(grid) - c * grid**2 - alpha * grid
-    p = np.exp(logp - logp.max())
-    cdf = np.cumsum(p)
-    cdf /= cdf[-1]
-    return np.interp(rng.uniform(size=n), cdf, grid)
-
-
 def test_nongamma_density_of_states_logistic_recovers_and_gamma_fit_does_not():
     rng = np.random.default_rng(9)
     P = np.logspace(-4, -2, 21)
-    alpha = alpha_model(P)
+    alpha = ladder_alpha(P)
     c = 0.25 * alpha.min() ** 2 / K
-    states = [sample_gaussian_tail(rng, a, 5000, c) for a in alpha]
+    states = [gaussian_tail_samples(rng, a, 5000, c) for a in alpha]
     lad = chain(states, P, "logistic", shape_test=False)
     fit = fit_angoricity(lad.P, lad.alpha, lad.step_stderr)
     assert fit.A == pytest.approx(A_TRUE, rel=0.03)
@@ -171,7 +164,7 @@ def test_nongamma_density_of_states_logistic_recovers_and_gamma_fit_does_not():
 
 def test_fit_noiseless_exact_and_range():
     P = np.logspace(-6, -1, 60)
-    alpha = alpha_model(P, A=123.4, Pc=3.3e-4) - 5.67e7
+    alpha = ladder_alpha(P, A=123.4, P_c=3.3e-4) - 5.67e7
     fit = fit_angoricity(P, alpha)
     assert fit.A == pytest.approx(123.4, rel=1e-10)
     assert fit.P_c == pytest.approx(3.3e-4, rel=1e-10)
@@ -218,8 +211,9 @@ def test_reversed_ladder_flips_sign_and_reference_is_lowest_pressure():
     up = chain(states, P, shape_test=False)
     assert up.alpha[0] == 0.0 and np.all(np.diff(up.alpha) < 0)  # alpha falls with P
     # Walking down instead: every difference from the top, summed, is minus the total.
-    down = sum(pair_difference(states[a + 1], states[a], shape_test=False).value
-               for a in range(P.size - 1))
+    down = sum(
+        pair_difference(states[a + 1], states[a], shape_test=False).value for a in range(P.size - 1)
+    )
     assert down == pytest.approx(-up.alpha[-1], rel=1e-9)
     # Input order does not matter: chain sorts by P.
     shuffled = np.random.default_rng(0).permutation(P.size)
@@ -336,20 +330,6 @@ def test_sharp_crossover_breaks_variance_not_logistic():
 # ------------------------------------------------------------------ T8 correlated clusters
 
 
-def lattice_clusters(rng, alpha, n_packings, n_clusters, L=32):
-    """Overlapping clusters: per-site iid Gamma(k1) on an L x L torus, a cluster = 49 sites
-    within lattice distance 4 of a random centre, so each cluster is exactly Gamma(70, alpha)."""
-    offsets = [(a, b) for a in range(-4, 5) for b in range(-4, 5) if a * a + b * b <= 16]
-    assert len(offsets) == 49
-    out = []
-    for _ in range(n_packings):
-        field = rng.gamma(K / 49, 1 / alpha, (L, L))
-        G = sum(np.roll(field, o, axis=(0, 1)) for o in offsets)
-        idx = rng.integers(0, L * L, n_clusters)
-        out.append(G.ravel()[idx])
-    return out
-
-
 @pytest.mark.slow
 def test_series_bootstrap_is_honest_and_cluster_bootstrap_is_not():
     a1, a2 = 70.0, 70.0 / 1.023
@@ -358,12 +338,11 @@ def test_series_bootstrap_is_honest_and_cluster_bootstrap_is_not():
     # Many packings x few clusters: the series bootstrap matches the true spread.
     values, boot_se = [], []
     for _ in range(60):
-        si, sj = lattice_clusters(rng, a1, 40, 50), lattice_clusters(rng, a2, 40, 50)
-        ens = Ensemble(np.array([0, 1]), np.array([1.0, 1.023]),
-                       [[x, y] for x, y in zip(si, sj)])
+        si, sj = lattice_cluster_samples(rng, a1, 40, 50), lattice_cluster_samples(rng, a2, 40, 50)
+        ens = Ensemble(np.array([0, 1]), np.array([1.0, 1.023]), [[x, y] for x, y in zip(si, sj)])
         curve = angoricity_curve(ens, "logistic", n_bootstrap=100, rng=rng)
         values.append(curve.alpha[1])
-        boot_se.append(curve.alpha_err[1])
+        boot_se.append(curve.alpha_stderr[1])
     values = np.array(values)
     true_sd = values.std(ddof=1)
     assert abs(values.mean() - truth) < 3 * true_sd / math.sqrt(values.size)
@@ -371,14 +350,18 @@ def test_series_bootstrap_is_honest_and_cluster_bootstrap_is_not():
     # One packing x 2000 clusters: resampling clusters (or the iid stderr) is far too small.
     values, cluster_se, iid_se = [], [], []
     for rep in range(60):
-        xi = lattice_clusters(rng, a1, 1, 2000)[0]
-        xj = lattice_clusters(rng, a2, 1, 2000)[0]
+        xi = lattice_cluster_samples(rng, a1, 1, 2000)[0]
+        xj = lattice_cluster_samples(rng, a2, 1, 2000)[0]
         r = pair_difference(xi, xj, shape_test=False)
         values.append(r.value)
         iid_se.append(r.stderr)
         if rep < 5:
-            boots = [pair_difference(rng.choice(xi, xi.size), rng.choice(xj, xj.size),
-                                     shape_test=False).value for _ in range(100)]
+            boots = [
+                pair_difference(
+                    rng.choice(xi, xi.size), rng.choice(xj, xj.size), shape_test=False
+                ).value
+                for _ in range(100)
+            ]
             cluster_se.append(np.std(boots, ddof=1))
     true_sd = np.std(values, ddof=1)
     assert true_sd / np.mean(cluster_se) > 3
@@ -388,29 +371,24 @@ def test_series_bootstrap_is_honest_and_cluster_bootstrap_is_not():
 # ------------------------------------------------------------------ ensemble + outputs
 
 
-class FakeSeries:
-    def __init__(self, P, samples, d=2, m=50, ks=None):
-        ks = np.arange(len(P)) if ks is None else np.asarray(ks)
-        self.table = pd.DataFrame({"k": ks, "P": P})
-        self._s = {int(k): s for k, s in zip(ks, samples)}
-        self.attrs = {"d": d, "m": m, "N": 1024}
-
-    def samples(self, k):
-        return self._s[int(k)]
-
-
 def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
     rng = np.random.default_rng(22)
     P = np.logspace(-4, -2, 21)
-    series = [FakeSeries(P * (1 + 1e-6 * rng.normal(size=P.size)), gamma_ladder(rng, P, 400))
-              for _ in range(6)]
+    series = [
+        SyntheticSeries(P * (1 + 1e-6 * rng.normal(size=P.size)), gamma_ladder(rng, P, 400))
+        for _ in range(6)
+    ]
     # One series misses its lowest step: pairs use only the series having both steps.
-    series[0] = FakeSeries(P[1:], series[0]._s and [series[0]._s[k] for k in range(1, 21)],
-                           ks=np.arange(1, 21))
+    series[0] = SyntheticSeries(
+        P[1:], [series[0].samples(k) for k in range(1, 21)], ks=np.arange(1, 21)
+    )
     # And one more reaches a step no other series reached: left out (no bootstrap spread).
     extra = gamma_ladder(rng, np.array([P[0] / 1.26]), 400)[0]
-    series[1] = FakeSeries(np.concatenate([[P[0] / 1.26], P]),
-                           [extra] + [series[1]._s[k] for k in range(21)], ks=np.arange(-1, 21))
+    series[1] = SyntheticSeries(
+        np.concatenate([[P[0] / 1.26], P]),
+        [extra] + [series[1].samples(k) for k in range(21)],
+        ks=np.arange(-1, 21),
+    )
     frame, doc = analyze(series, n_bootstrap=40, seed=1)
     assert set(frame["estimator"]) == set(METHODS)
     main = frame[frame.estimator == "logistic"]
@@ -424,7 +402,7 @@ def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
     # Independent samples here, so the iid step errors are right and the bootstrap spread
     # of alpha sits a little below their random-walk sum (chained errors partly
     # telescope: measured 0.76 of it on gamma ladders).
-    walk = np.sqrt(np.cumsum(main["step_stderr_iid"].iloc[2:] ** 2))
+    walk = np.sqrt(np.cumsum(main["step_value_err"].iloc[2:] ** 2))
     ratio = main["alpha_err"].iloc[2:] / walk
     assert 0.5 < ratio.median() < 1.1
     assert doc["main_estimator"] == "logistic" and doc["A"] == doc["estimators"]["logistic"]["A"]
@@ -435,15 +413,17 @@ def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
     # Histogram error bars are honest but its A is biased low at 2400 samples per step.
     assert doc["estimators"]["histogram"]["A"] < doc["A"]
     record = io.provenance("test", 0)
-    io.write_json(tmp_path / "fit.json", doc, "angoricity_fit", record)
-    back = io.read_json(tmp_path / "fit.json", "angoricity_fit")
+    write_fit(tmp_path / "fit.json", doc, record)
+    back = load_fit(tmp_path / "fit.json")
     assert back["A"] == pytest.approx(doc["A"])
 
 
 def test_single_series_says_so_instead_of_a_small_error():
     rng = np.random.default_rng(23)
     P = np.logspace(-4, -2, 11)
-    frame, doc = analyze([FakeSeries(P, gamma_ladder(rng, P, 500))], ["logistic"], n_bootstrap=50)
+    frame, doc = analyze(
+        [SyntheticSeries(P, gamma_ladder(rng, P, 500))], estimators=["logistic"], n_bootstrap=50
+    )
     assert frame["alpha_err"].isna().all() and doc["A_err"] is None and doc["P_c_err"] is None
     assert "one series" in doc["note"] and doc["n_series"] == 1
 
@@ -468,40 +448,94 @@ def test_cli_angoricity_end_to_end(tmp_path):
     paths = []
     for seed in range(3):
         samples = gamma_ladder(rng, P, 500)
-        table = pd.DataFrame({"k": np.arange(11), "P": P, "m": 50, "kappa": 0.6,
-                              "n_clusters": 500, "mean_pi": [s.mean() for s in samples]})
+        table = pd.DataFrame(
+            {
+                "k": np.arange(11),
+                "P": P,
+                "m": 50,
+                "kappa": 0.6,
+                "n_clusters": 500,
+                "mean_pi": [s.mean() for s in samples],
+            }
+        )
         series = LocalPressureSeries(
-            table, dict(enumerate(samples)), {k: np.arange(500) for k in range(11)},
-            {"kappa": 0.6, "m": 50, "d": 2, "N": 256, "seed": seed})
+            table,
+            dict(enumerate(samples)),
+            {k: np.arange(500) for k in range(11)},
+            {"kappa": 0.6, "m": 50, "d": 2, "N": 256, "seed": seed},
+        )
         path = tmp_path / f"seed{seed}.h5"
         write_samples(path, series, io.provenance("cfg", seed))
         paths.append(str(path))
     curve, fit = tmp_path / "N256.csv", tmp_path / "N256_fit.json"
-    rc = main(["angoricity", "--inputs", *paths, "--curve", str(curve), "--fit", str(fit),
-               "--n-bootstrap", "20", "--config-hash", "cfg", "--fit-P-max", "1e-2"])
+    rc = main(
+        [
+            "angoricity",
+            "--inputs",
+            *paths,
+            "--curve",
+            str(curve),
+            "--fit",
+            str(fit),
+            "--n-bootstrap",
+            "20",
+            "--config-hash",
+            "cfg",
+            "--fit-P-max",
+            "1e-2",
+        ]
+    )
     assert rc == 0
-    frame, record = io.read_csv(curve, "angoricity_curve")
+    written = load_curve(curve)
+    frame, record = written.table, written.attrs["provenance"]
     assert record["config_hash"] == "cfg"
+    assert (written.attrs["d"], written.attrs["N"], written.attrs["m"]) == (2, 256, 50)
+    assert written.attrs["estimators"] == list(METHODS) and written.attrs["n_series"] == 3
     assert {"estimator", "P", "alpha", "alpha_err", "n_series"} <= set(frame.columns)
     doc = json.loads(fit.read_text())
     assert doc["jamming_kind"] == "angoricity_fit" and doc["N"] == 256 and doc["d"] == 2
     assert doc["fit_P_max"] == 1e-2 and doc["A_err"] is not None
     # Bad input: main estimator not computed.
-    assert main(["angoricity", "--inputs", *paths, "--curve", str(curve), "--fit", str(fit),
-                 "--estimators", "variance", "--main-estimator", "logistic"]) == 2
+    assert (
+        main(
+            [
+                "angoricity",
+                "--inputs",
+                *paths,
+                "--curve",
+                str(curve),
+                "--fit",
+                str(fit),
+                "--estimators",
+                "variance",
+                "--main-estimator",
+                "logistic",
+            ]
+        )
+        == 2
+    )
 
 
 def test_gap_in_the_ladder_raises_unless_bridged_and_then_says_so():
     rng = np.random.default_rng(26)
     P = np.array([1e-3, 1.02e-3, 1.04e-3, 3e-3, 3.06e-3, 3.12e-3])  # a jump of 3x
-    series = [FakeSeries(P, gamma_ladder(rng, P, 500)) for _ in range(3)]
+    series = [SyntheticSeries(P, gamma_ladder(rng, P, 500)) for _ in range(3)]
     with pytest.raises(OverlapError, match=r"P=0\.00104.*P=0\.003.*bridge_gaps"):
-        analyze(series, ["logistic"], n_bootstrap=10)
-    frame, doc = analyze(series, ["logistic", "variance"], n_bootstrap=30, bridge_gaps=True)
+        analyze(series, estimators=["logistic"], n_bootstrap=10)
+    frame, doc = analyze(
+        series, estimators=["logistic", "variance"], n_bootstrap=30, bridge_gaps=True
+    )
     main = frame[frame.estimator == "logistic"]
-    assert list(main["step_method"]) == ["", "logistic", "logistic", "variance", "logistic", "logistic"]
+    assert list(main["step_method"]) == [
+        "",
+        "logistic",
+        "logistic",
+        "variance",
+        "logistic",
+        "logistic",
+    ]
     assert doc["n_bridged"] == 1 and "bridged by the variance estimator" in doc["note"]
-    truth = alpha_model(P[3]) - alpha_model(P[2])
+    truth = ladder_alpha(P[3]) - ladder_alpha(P[2])
     assert main["step_value"].iloc[3] == pytest.approx(truth, rel=0.05)
     # The variance estimator itself goes on over the gap, and says so too.
     assert doc["estimators"]["variance"]["n_bridged"] == 1
@@ -510,8 +544,13 @@ def test_gap_in_the_ladder_raises_unless_bridged_and_then_says_so():
 def test_too_short_a_fit_range_keeps_the_curve_and_says_why():
     rng = np.random.default_rng(27)
     P = np.logspace(-3, -2, 11)
-    frame, doc = analyze([FakeSeries(P, gamma_ladder(rng, P, 500)) for _ in range(2)],
-                         ["logistic"], n_bootstrap=10, P_min=5e-3, P_max=6e-3)
+    frame, doc = analyze(
+        [SyntheticSeries(P, gamma_ladder(rng, P, 500)) for _ in range(2)],
+        estimators=["logistic"],
+        n_bootstrap=10,
+        fit_P_min=5e-3,
+        fit_P_max=6e-3,
+    )
     assert doc["A"] is None and doc["P_c"] is None and "no fit" in doc["note"]
     assert len(frame) == 11 and np.isfinite(frame["alpha"]).all()
 
@@ -519,12 +558,21 @@ def test_too_short_a_fit_range_keeps_the_curve_and_says_why():
 def test_fast_series_bootstrap_matches_refitting():
     """The per-series-sum bootstrap (exact for variance, one Newton step for logistic,
     pooled bins for histogram) against refitting every replicate."""
-    from jamming.angoricity import _pair_arrays, bootstrap_pair
+    from jamming.angoricity import bootstrap_pair
+    from jamming.angoricity.bootstrap import _pair_arrays
 
     rng = np.random.default_rng(28)
-    ens = Ensemble(np.array([0, 1]), np.array([1.0, 1.023]),
-                   [[x, y] for x, y in zip(lattice_clusters(rng, 70.0, 10, 300),
-                                           lattice_clusters(rng, 70 / 1.023, 10, 300))])
+    ens = Ensemble(
+        np.array([0, 1]),
+        np.array([1.0, 1.023]),
+        [
+            [x, y]
+            for x, y in zip(
+                lattice_cluster_samples(rng, 70.0, 10, 300),
+                lattice_cluster_samples(rng, 70 / 1.023, 10, 300),
+            )
+        ],
+    )
     side_i, side_j, both = _pair_arrays(ens, 0)
     C = rng.multinomial(10, np.full(10, 0.1), size=150)
     for method in METHODS:

@@ -40,7 +40,10 @@ REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SNAKEMAKE = BIN / "snakemake"
 SCRIPTS = REPO / "tests" / "cluster"
-SCENES = ["config.yaml", *sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").glob("*.yaml"))]
+SCENES = [
+    "config.yaml",
+    *sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").glob("*.yaml")),
+]
 
 # Each snakemake call on the cluster is wrapped in `timeout -s INT` (the SLURM plugin
 # ignores SIGTERM while it polls); seconds, overridable for slow machines.
@@ -48,9 +51,12 @@ RUN_TIMEOUT = int(os.environ.get("JAMMING_CLUSTER_RUN_TIMEOUT", "420"))
 # Fast polling for a one-node test cluster (a real cluster keeps the profile's values);
 # the plugin backs off by 10 s per status check that sees no job finish.
 FAST_POLLING = [
-    "--slurm-init-seconds-before-status-checks", "2",
-    "--seconds-between-status-checks", "2",
-    "--latency-wait", "10",
+    "--slurm-init-seconds-before-status-checks",
+    "2",
+    "--seconds-between-status-checks",
+    "2",
+    "--latency-wait",
+    "10",
 ]
 
 
@@ -63,6 +69,7 @@ def _tail(run, n=6000):
 
 
 # --- the SLURM profile, everywhere -----------------------------------------------------
+
 
 def _dry_run_jobs(text: str) -> list[dict]:
     """(rule, resources) of every job a dry run prints."""
@@ -92,9 +99,19 @@ def _job_stats(text: str) -> dict[str, int]:
 def test_slurm_profile_dry_run(tmp_path, scene):
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
     run = _run(
-        [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-n", "--workflow-profile",
-         str(REPO / "profiles/slurm"), "--configfile", str(REPO / scene)],
-        cwd=tmp_path, env=env, timeout=300,
+        [
+            str(SNAKEMAKE),
+            "-s",
+            str(REPO / "Snakefile"),
+            "-n",
+            "--workflow-profile",
+            str(REPO / "profiles/slurm"),
+            "--configfile",
+            str(REPO / scene),
+        ],
+        cwd=tmp_path,
+        env=env,
+        timeout=300,
     )
     assert run.returncode == 0, _tail(run)
     text = run.stdout + run.stderr
@@ -139,9 +156,16 @@ def test_ladder_steps_follow_delta_z_scaling():
     assert cluster.ladder_steps(3, 256, packing) == math.ceil(100 * 2 * math.log10(6.0 * 256)) + 1
     # Each 4x in N adds 2 log10(4) decades below; the steps with Delta Z <= 100 do not
     # depend on N or d (Delta Z from 1 to 101 is 2 log10(101) decades).
-    assert cluster.ladder_steps(3, 1024, packing) - cluster.ladder_steps(3, 256, packing) in (120, 121, 122)
+    assert cluster.ladder_steps(3, 1024, packing) - cluster.ladder_steps(3, 256, packing) in (
+        120,
+        121,
+        122,
+    )
     for d, n in [(2, 256), (3, 4096), (5, 1024)]:
-        assert cluster.small_delta_z_steps(d, n, packing, 100) == math.ceil(100 * 2 * math.log10(101)) + 1
+        assert (
+            cluster.small_delta_z_steps(d, n, packing, 100)
+            == math.ceil(100 * 2 * math.log10(101)) + 1
+        )
     # P_floor wins when it is above the isostatic end.
     assert cluster.lowest_pressure(2, 4096, {**packing, "P_floor": 1e-3}) == 1e-3
 
@@ -152,10 +176,18 @@ def test_requests_grow_with_size_and_attempt_and_respect_the_cap(monkeypatch):
         assert cluster.estimated_minutes(stage, 2, 1024, PAPER) > small
         assert cluster.estimated_minutes(stage, 5, 256, PAPER) > small
         assert cluster.mem_mb(stage, 5, 4096) > cluster.mem_mb(stage, 2, 256)
-        assert cluster.mem_mb(stage, 3, 256, attempt=2) == pytest.approx(1.5 * cluster.mem_mb(stage, 3, 256), abs=1)
+        assert cluster.mem_mb(stage, 3, 256, attempt=2) == pytest.approx(
+            1.5 * cluster.mem_mb(stage, 3, 256), abs=1
+        )
     first = cluster.runtime_minutes("packings", 2, 256, PAPER)
-    assert first == math.ceil(cluster.STARTUP_MINUTES + cluster.SAFETY * cluster.estimated_minutes("packings", 2, 256, PAPER))
-    assert cluster.runtime_minutes("packings", 2, 256, PAPER, attempt=2) in (2 * first - 1, 2 * first)
+    assert first == math.ceil(
+        cluster.STARTUP_MINUTES
+        + cluster.SAFETY * cluster.estimated_minutes("packings", 2, 256, PAPER)
+    )
+    assert cluster.runtime_minutes("packings", 2, 256, PAPER, attempt=2) in (
+        2 * first - 1,
+        2 * first,
+    )
     assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == cluster.DEFAULT_MAX_RUNTIME_MIN
     monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "2880")
     assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == 2880
@@ -184,9 +216,15 @@ def test_scene_estimate_counts_jobs():
 
 # --- comparing two results trees by their numbers -------------------------------------
 
+
 def _ignored(name: str) -> bool:
     """Provenance and wall-clock timings differ between runs by design."""
-    return name.startswith("provenance") or name == "seconds" or name.endswith("_seconds") or name == "timings"
+    return (
+        name.startswith("provenance")
+        or name == "seconds"
+        or name.endswith("_seconds")
+        or name == "timings"
+    )
 
 
 def _equal(a, b) -> bool:
@@ -205,13 +243,16 @@ def _equal(a, b) -> bool:
         return bool(np.array_equal(a_arr, b_arr, equal_nan=True))
     if a_arr.dtype.kind == "O" or b_arr.dtype.kind == "O":
         # Mixed columns (text with gaps read as NaN): equal where equal or both missing.
-        return all(x == y or (pd.isna(x) and pd.isna(y)) for x, y in zip(a_arr.ravel(), b_arr.ravel()))
+        return all(
+            x == y or (pd.isna(x) and pd.isna(y)) for x, y in zip(a_arr.ravel(), b_arr.ravel())
+        )
     return bool(np.array_equal(a_arr, b_arr))
 
 
 def _hdf5_differences(path_a: Path, path_b: Path) -> list[str]:
     diffs = []
     with h5py.File(path_a) as fa, h5py.File(path_b) as fb:
+
         def compare(obj_a, obj_b, where):
             attrs_a = {k for k in obj_a.attrs if not _ignored(k)}
             attrs_b = {k for k in obj_b.attrs if not _ignored(k)}
@@ -251,8 +292,11 @@ def _file_differences(path_a: Path, path_b: Path) -> list[str]:
         keep = [c for c in frame_a.columns if not _ignored(c)]
         if list(frame_a.columns) != list(frame_b.columns) or len(frame_a) != len(frame_b):
             return [f"{path_a.name}: columns or rows differ"]
-        return [f"{path_a.name}:{c} differs" for c in keep
-                if not _equal(frame_a[c].to_numpy(), frame_b[c].to_numpy())]
+        return [
+            f"{path_a.name}:{c} differs"
+            for c in keep
+            if not _equal(frame_a[c].to_numpy(), frame_b[c].to_numpy())
+        ]
     if path_a.suffix == ".json":
         a, b = (_json_strip(json.loads(p.read_text())) for p in (path_a, path_b))
         return [] if a == b else [f"{path_a.name}: JSON content differs"]
@@ -262,8 +306,13 @@ def _file_differences(path_a: Path, path_b: Path) -> list[str]:
 
 def _compare_trees(reference: Path, other: Path) -> list[str]:
     """Differences between two results/ trees (files missing on either side, numbers)."""
+
     def files(root):
-        return {p.relative_to(root) for p in root.rglob("*") if p.is_file() and not p.name.startswith(".")}
+        return {
+            p.relative_to(root)
+            for p in root.rglob("*")
+            if p.is_file() and not p.name.startswith(".")
+        }
 
     ref_files, other_files = files(reference), files(other)
     diffs = [f"missing on the cluster: {p}" for p in sorted(ref_files - other_files)]
@@ -281,7 +330,9 @@ def test_compare_trees_sees_a_changed_number_and_ignores_provenance(tmp_path):
         root = tmp_path / name / "results"
         record = {**provenance("h", 0), "created_utc": created}
         with hdf5_atomic(root / "s.h5", "demo", record) as f:
-            f.create_dataset("table", data=np.array([(value, 0.5)], dtype=[("P", "f8"), ("seconds", "f8")]))
+            f.create_dataset(
+                "table", data=np.array([(value, 0.5)], dtype=[("P", "f8"), ("seconds", "f8")])
+            )
             f.attrs["seconds"] = len(created)
         frame = pd.DataFrame({"P": [value, 2.0], "seconds": [len(name), 0], "flag": ["", "low"]})
         write_csv(root / "t.csv", frame, "demo", record)
@@ -289,14 +340,19 @@ def test_compare_trees_sees_a_changed_number_and_ignores_provenance(tmp_path):
     diffs = _compare_trees(tmp_path / "a/results", tmp_path / "c/results")
     assert any("s.h5" in d and "table" in d for d in diffs) and any("t.csv" in d for d in diffs)
     (tmp_path / "c/results/t.csv").unlink()
-    assert "missing on the cluster: t.csv" in _compare_trees(tmp_path / "a/results", tmp_path / "c/results")
+    assert "missing on the cluster: t.csv" in _compare_trees(
+        tmp_path / "a/results", tmp_path / "c/results"
+    )
 
 
 # --- a real cluster ---------------------------------------------------------------------
 
+
 def _start_cluster() -> tuple[Path, dict]:
     if os.geteuid() != 0:
-        pytest.skip(f"cluster test: needs root to start munge/slurmctld/slurmd (running as uid {os.geteuid()})")
+        pytest.skip(
+            f"cluster test: needs root to start munge/slurmctld/slurmd (running as uid {os.geteuid()})"
+        )
     if not shutil.which("slurmctld") and not shutil.which("apt-get"):
         pytest.skip("cluster test: SLURM is not installed and there is no apt-get to install it")
     state = Path(tempfile.mkdtemp(prefix="jamming-slurm.", dir="/tmp"))
@@ -322,15 +378,31 @@ def _start_cluster() -> tuple[Path, dict]:
 
 
 def _stop_cluster(state: Path) -> None:
-    stop = _run(["bash", str(SCRIPTS / "stop_slurm.sh"), str(state), "--remove"], cwd=REPO, timeout=120)
+    stop = _run(
+        ["bash", str(SCRIPTS / "stop_slurm.sh"), str(state), "--remove"], cwd=REPO, timeout=120
+    )
     assert stop.returncode == 0, _tail(stop)
 
 
-def _snakemake(cwd: Path, env: dict, configfile: Path, *args, slurm: bool, timeout: int = RUN_TIMEOUT):
+def _snakemake(
+    cwd: Path, env: dict, configfile: Path, *args, slurm: bool, timeout: int = RUN_TIMEOUT
+):
     cmd = [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--configfile", str(configfile)]
     if slurm:
-        cmd = ["timeout", "-s", "INT", "-k", "30", str(timeout), *cmd,
-               "--workflow-profile", str(REPO / "profiles/slurm"), "--jobs", "4", *FAST_POLLING]
+        cmd = [
+            "timeout",
+            "-s",
+            "INT",
+            "-k",
+            "30",
+            str(timeout),
+            *cmd,
+            "--workflow-profile",
+            str(REPO / "profiles/slurm"),
+            "--jobs",
+            "4",
+            *FAST_POLLING,
+        ]
     else:
         cmd += ["--cores", "2"]
     return _run([*cmd, *args], cwd=cwd, env=env, timeout=timeout + 60)
@@ -343,11 +415,14 @@ def _slurm_jobs(env: dict) -> list[tuple[str, str, str]]:
 
 
 def _checkpoint_steps(folder: Path) -> dict[str, tuple[float, np.ndarray]]:
-    """Ladder checkpoint files (jamming.packings.ladder: one per finished step): seconds, positions."""
+    """Ladder checkpoint files (jamming.io.StepStore: one per finished step): seconds, positions."""
+    from jamming.io.store import read_fields
+
     steps = {}
     for path in sorted(folder.glob("k*.h5")):
         with h5py.File(path) as f:
-            steps[path.stem] = (float(f["step"].attrs["seconds"]), f["step/positions"][()])
+            fields = read_fields(f)
+            steps[path.stem] = (float(fields["seconds"]), fields["positions"])
     return steps
 
 
@@ -365,8 +440,9 @@ def test_ci_scene_on_slurm_and_fault_recovery(tmp_path):
         assert not [j for j in _slurm_jobs(env) if j[1] in ("PENDING", "RUNNING", "COMPLETING")]
     finally:
         _stop_cluster(state)
-    assert not Path("/etc/slurm/slurm.conf").is_symlink() or \
-        not os.readlink("/etc/slurm/slurm.conf").startswith(str(state))
+    assert not Path("/etc/slurm/slurm.conf").is_symlink() or not os.readlink(
+        "/etc/slurm/slurm.conf"
+    ).startswith(str(state))
 
 
 def _check_ci_scene(tmp_path: Path, env: dict) -> None:
@@ -384,7 +460,9 @@ def _check_ci_scene(tmp_path: Path, env: dict) -> None:
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", text)
     stats = _job_stats(text)
     n_jobs = stats["total"] - stats.get("all", 0)  # `all` has no action: it runs locally
-    assert submitted and len(set(submitted)) == n_jobs, f"{len(submitted)} SLURM jobs for {stats}\n{text[-3000:]}"
+    assert submitted and len(set(submitted)) == n_jobs, (
+        f"{len(submitted)} SLURM jobs for {stats}\n{text[-3000:]}"
+    )
     assert (local / "results").is_dir(), "the ci scene produced nothing"
     diffs = _compare_trees(local / "results", remote / "results")
     assert not diffs, "SLURM and local outputs differ:\n" + "\n".join(diffs[:40])
@@ -408,14 +486,36 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
     assert run.returncode == 0, "uninterrupted local ladder failed\n" + _tail(run)
 
     partial = remote / (target + ".partial")
-    cmd = ["timeout", "-s", "INT", "-k", "30", str(RUN_TIMEOUT), str(SNAKEMAKE), "-s", str(REPO / "Snakefile"),
-           "--configfile", str(config), "--workflow-profile", str(REPO / "profiles/slurm"), "--jobs", "1",
-           "--retries", "0", *FAST_POLLING, target]
-    first = subprocess.Popen(cmd, cwd=remote, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    cmd = [
+        "timeout",
+        "-s",
+        "INT",
+        "-k",
+        "30",
+        str(RUN_TIMEOUT),
+        str(SNAKEMAKE),
+        "-s",
+        str(REPO / "Snakefile"),
+        "--configfile",
+        str(config),
+        "--workflow-profile",
+        str(REPO / "profiles/slurm"),
+        "--jobs",
+        "1",
+        "--retries",
+        "0",
+        *FAST_POLLING,
+        target,
+    ]
+    first = subprocess.Popen(
+        cmd, cwd=remote, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     try:
         deadline = time.monotonic() + RUN_TIMEOUT
         while len(list(partial.glob("k*.h5"))) < 5:
-            assert first.poll() is None, "the ladder job ended before it could be cancelled:\n" + first.stdout.read()
+            assert first.poll() is None, (
+                "the ladder job ended before it could be cancelled:\n" + first.stdout.read()
+            )
             assert time.monotonic() < deadline, "no ladder checkpoint appeared"
             time.sleep(0.1)
         running = [j for j in _slurm_jobs(env) if "rule_packings" in j[2] and j[1] == "RUNNING"]

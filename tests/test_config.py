@@ -61,7 +61,17 @@ def test_defaults_come_from_the_schema():
 
     assert default("packing.P_max") == section_defaults("packing")["P_max"]
     full = validate_scene({"systems": [{"d": 3, "N": 64}]})
-    for section in ("packing", "rigidity", "forcevolume", "localpressure", "angoricity", "scaling"):
+    sections = (
+        "packing",
+        "rigidity",
+        "forcevolume",
+        "localpressure",
+        "angoricity",
+        "scaling",
+        "figures",
+        "figure1",
+    )
+    for section in sections:
         assert {k: full[section][k] for k in section_defaults(section)} == section_defaults(section)
     with pytest.raises(KeyError, match="packing.nope"):
         default("packing.nope")
@@ -82,7 +92,11 @@ BAD = [
     ("d below range", {"systems": [{"d": 1, "N": 64}]}, "systems.0.d"),
     ("d above range", {"systems": [{"d": 9, "N": 64}]}, "systems.0.d"),
     ("N too small for m", _with(localpressure__m=64), "localpressure.m"),
-    ("N too small for the box", {"systems": [{"d": 5, "N": 20}], "localpressure": {"m": 5}}, "systems[0].N"),
+    (
+        "N too small for the box",
+        {"systems": [{"d": 5, "N": 20}], "localpressure": {"m": 5}},
+        "systems[0].N",
+    ),
     ("negative pressure", _with(packing__P_start=-1e-2), "packing.P_start"),
     ("zero pressure", _with(packing__P_max=0), "packing.P_max"),
     ("unordered pressures", _with(packing__P_start=0.5, packing__P_max=0.1), "P_start < P_max"),
@@ -92,7 +106,11 @@ BAD = [
     ("no systems", {"seeds": [0]}, "systems"),
     ("duplicate system", {"systems": [{"d": 3, "N": 64}, {"d": 3, "N": 64}]}, "listed twice"),
     ("unknown estimator", _with(angoricity__estimators=["magic"]), "angoricity.estimators.0"),
-    ("main system not in scene", _with(figures__main_system={"d": 2, "N": 64}), "figures.main_system"),
+    (
+        "main system not in scene",
+        _with(figures__main_system={"d": 2, "N": 64}),
+        "figures.main_system",
+    ),
     ("tolerance too loose", _with(packing__P_tolerance=0.5), "packing.P_tolerance"),
 ]
 
@@ -111,9 +129,42 @@ def test_snakemake_refuses_a_bad_config_before_any_job(tmp_path, repo, snakemake
     path.write_text(yaml.safe_dump(bad))
     run = subprocess.run(
         [str(snakemake_bin), "-s", str(repo / "Snakefile"), "--configfile", str(path), "-n"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert run.returncode != 0
     output = run.stdout + run.stderr
     assert "invalid configuration" in output and "systems.0.d" in output
     assert not (tmp_path / "results").exists()
+
+
+def test_scaling_and_figure_commands_take_their_defaults_from_the_schema():
+    from jamming.cli import build_parser
+    from jamming.config import default
+
+    parser = build_parser()
+    args = parser.parse_args(
+        [
+            "scaling",
+            "--rigidity",
+            "r",
+            "--forcevolume",
+            "f",
+            "--out",
+            "s",
+            "--fits-out",
+            "j",
+            "--entropy-out",
+            "e",
+        ]
+    )
+    assert args.min_pn2 == default("scaling.B_min_PN2")
+    assert args.dz_min == default("scaling.fv_delta_z_min")
+    assert args.dz_max == default("scaling.fv_delta_z_max")
+    assert args.n_bootstrap == default("scaling.n_bootstrap")
+    assert args.estimator == default("angoricity.main_estimator")
+    assert args.m == default("localpressure.m")
+    args = parser.parse_args(["figure", "fig4_constants", "--summary", "s", "--out", "o"])
+    assert args.formats == default("figures.formats")

@@ -3,24 +3,24 @@
 from __future__ import annotations
 
 import math
-import sys
 import types
 
-import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
 
-matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
-
-from jamming import io, scaling  # noqa: E402
-from jamming.figures import FIGURES, style  # noqa: E402
-from jamming.figures import delta_z_collapse, entropy_comparison, fig1_method, fig2_force_volume  # noqa: E402
-from jamming.figures import fig3_angoricity, fig4_constants  # noqa: E402
-
-sys.path.insert(0, __file__.rsplit("/", 1)[0])
-from test_scaling import synthetic_system  # noqa: E402
-
+from jamming import io, scaling
+from jamming.figures import (
+    FIGURES,
+    delta_z_collapse,
+    entropy_comparison,
+    fig1_method,
+    fig2_force_volume,
+    fig3_angoricity,
+    fig4_constants,
+    style,
+)
+from jamming.testsystems import synthetic_system, write_synthetic_files
 
 # ----------------------------------------------------------------- Figure 1 geometry
 
@@ -44,7 +44,9 @@ def test_wedge_closed_form():
     assert {w.zero_low, w.zero_high} == {1, 2}
     # rotating the basis by an orthogonal map leaves theta unchanged
     c, s = math.cos(1.1), math.sin(1.1)
-    assert fig1_method.allowed_wedge(F @ np.array([[c, -s], [s, c]])).theta == pytest.approx(w.theta, abs=1e-12)
+    assert fig1_method.allowed_wedge(F @ np.array([[c, -s], [s, c]])).theta == pytest.approx(
+        w.theta, abs=1e-12
+    )
 
 
 def test_wedge_matches_grid_count_on_random_sss():
@@ -68,7 +70,9 @@ def test_wedge_failure_modes():
 
 
 def test_pick_step():
-    table = pd.DataFrame({"k": [-2, -1, 0, 1], "P": [1e-4, 1e-3, 1e-2, 1e-1], "delta_z": [0, 1, 1, 3]})
+    table = pd.DataFrame(
+        {"k": [-2, -1, 0, 1], "P": [1e-4, 1e-3, 1e-2, 1e-1], "delta_z": [0, 1, 1, 3]}
+    )
     assert fig1_method.pick_step(table) == 0
     with pytest.raises(ValueError, match="no ladder step with Delta Z = 1"):
         fig1_method.pick_step(table[table.delta_z != 1])
@@ -78,7 +82,9 @@ def tiny_packing():
     """A small periodic 2D arrangement with a contact list (geometry only)."""
     rng = np.random.default_rng(1)
     L = 4.0
-    x = np.array([[i + 0.5, j + 0.5] for i in range(4) for j in range(4)]) + 0.05 * rng.standard_normal((16, 2))
+    x = np.array(
+        [[i + 0.5, j + 0.5] for i in range(4) for j in range(4)]
+    ) + 0.05 * rng.standard_normal((16, 2))
     dia = np.where(np.arange(16) % 2 == 0, 1.0, 1.0)
     pairs = []
     for i in range(16):
@@ -93,7 +99,9 @@ def tiny_packing():
 def test_plot_method_draws_and_saves(tmp_path):
     x, dia, L, pairs = tiny_packing()
     rng = np.random.default_rng(0)
-    F, _ = np.linalg.qr(np.stack([rng.uniform(0.5, 1.5, len(pairs)), rng.standard_normal(len(pairs))], axis=1))
+    F, _ = np.linalg.qr(
+        np.stack([rng.uniform(0.5, 1.5, len(pairs)), rng.standard_normal(len(pairs))], axis=1)
+    )
     fig, wedge = fig1_method.plot_method(x, dia, L, pairs, F)
     assert len(fig.axes) == 5
     # an extremal panel draws one contact as zero (dashed collection)
@@ -105,9 +113,8 @@ def test_plot_method_draws_and_saves(tmp_path):
 
 def test_fig1_make_needs_delta_z_one(tmp_path, monkeypatch):
     table = pd.DataFrame({"k": [0, 1], "P": [1e-2, 1e-1], "delta_z": [2, 3]})
-    fake = types.ModuleType("jamming.packings.ladder")
-    fake.load_series = lambda path: types.SimpleNamespace(table=table, attrs={"d": 2}, packing=None)
-    monkeypatch.setitem(sys.modules, "jamming.packings.ladder", fake)
+    fake = lambda path: types.SimpleNamespace(table=table, attrs={"d": 2}, packing=None)  # noqa: E731
+    monkeypatch.setattr("jamming.packings.load_series", fake)
     with pytest.raises(ValueError, match="Delta Z = 1"):
         fig1_method.make(tmp_path / "x.h5", tmp_path / "fig1")
 
@@ -128,35 +135,44 @@ def test_style_paper_conventions():
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """A results tree in the contract layouts for two systems, and the scaling outputs."""
+    """A results tree in the stages' layouts for three systems, and the scaling outputs."""
     root = tmp_path_factory.mktemp("results")
     rng = np.random.default_rng(5)
-    systems = [synthetic_system(d=d, N=n, n_series=3, noise_lv=0.4, noise_dz=1.0, integer_dz=True, rng=rng)
-               for d, n in ((2, 64), (2, 128), (3, 128))]
-    fv_paths, rig_paths, curve_paths, ladders = [], [], [], {}
-    for sd in systems:
-        for s in sd.series:
-            fv = sd.forcevolume[sd.forcevolume.series == s]
-            out = fv.drop(columns="series").assign(V_f=np.exp(fv.log_V_f), stderr=0.0, log_stderr=0.0,
-                                                   method="exact", seconds=0.0, converged=True)
-            p = root / f"forcevolume/d{sd.d}/N{sd.N}/seed{s}.csv"
-            io.write_csv(p, out, "forcevolume_series", io.provenance(None, s))
-            fv_paths.append(p)
-            rp = root / f"rigidity/d{sd.d}/N{sd.N}/seed{s}.h5"
-            rig_paths.append(rp)
-            ladders[str(rp)] = sd.ladder[sd.ladder.series == s].drop(columns="series").assign(flag="")
-        cp = root / f"angoricity/d{sd.d}/N{sd.N}.csv"
-        io.write_csv(cp, sd.curve.assign(estimator="logistic", n_series=3), "angoricity_curve", io.provenance(None))
-        fit = dict(sd.angoricity_fit, fit_P_min=None, fit_P_max=1e-2)
-        io.write_json(scaling.fit_path_for(cp), {"logistic": fit}, "angoricity_fit", io.provenance(None))
-        curve_paths.append(cp)
-    table, record, curves = scaling.summarize(systems, scaling.FitOptions(n_bootstrap=10))
+    systems = [
+        synthetic_system(d=d, N=n, n_series=3, noise_lv=0.4, noise_dz=1.0, integer_dz=True, rng=rng)
+        for d, n in ((2, 64), (2, 128), (3, 128))
+    ]
+    files = write_synthetic_files(root, systems, fit_extra={"fit_P_min": None, "fit_P_max": 1e-2})
+    table, record, curves = scaling.summarize(
+        systems, scaling.FitOptions.from_config(n_bootstrap=10)
+    )
     tables = root / "tables"
-    scaling.write_summary(table, record, curves, tables / "summary.csv", tables / "summary_fits.json",
-                          tables / "entropy_comparison.csv", io.provenance(None))
-    return types.SimpleNamespace(root=root, fv=fv_paths, rig=rig_paths, curves=curve_paths, ladders=ladders,
-                                 summary=tables / "summary.csv", fits=tables / "summary_fits.json",
-                                 entropy=tables / "entropy_comparison.csv", systems=systems)
+    scaling.write_summary(
+        table,
+        record,
+        curves,
+        tables / "summary.csv",
+        tables / "summary_fits.json",
+        tables / "entropy_comparison.csv",
+        io.provenance(None),
+    )
+    return types.SimpleNamespace(
+        root=root,
+        fv=files.forcevolume,
+        rig=files.rigidity,
+        curves=files.angoricity,
+        files=files,
+        summary=tables / "summary.csv",
+        fits=tables / "summary_fits.json",
+        entropy=tables / "entropy_comparison.csv",
+        systems=systems,
+    )
+
+
+@pytest.fixture
+def rigidity_files(results, monkeypatch):
+    """The synthetic rigidity series in place of jamming.rigidity.load_rigidity."""
+    monkeypatch.setattr("jamming.rigidity.load_rigidity", results.files.load_rigidity)
 
 
 def _check(paths):
@@ -167,7 +183,7 @@ def _check(paths):
 
 def test_fig2_from_files(results, tmp_path):
     _check(fig2_force_volume.make(results.fv, results.summary, 3, 128, tmp_path / "fig2"))
-    summary = scaling.load_summary(results.summary)
+    summary = scaling.load_summary(results.summary).table
     fig = fig2_force_volume.plot_force_volume(results.systems[2].forcevolume, 3, 128, summary)
     # the fit line is log10(C gamma^dz) of the summary row
     line = [ln for ln in fig.axes[0].lines if "gamma" in str(ln.get_label())][0]
@@ -192,41 +208,186 @@ def test_fig4_from_files(results, tmp_path):
 def test_entropy_comparison_from_files(results, tmp_path):
     _check(entropy_comparison.make(results.entropy, results.summary, tmp_path / "ent"))
     with pytest.raises(ValueError, match="no entropy curves"):
-        entropy_comparison.plot_entropy(scaling.load_entropy_curves(results.entropy).iloc[:0],
-                                        scaling.load_summary(results.summary))
+        entropy_comparison.plot_entropy(
+            scaling.load_entropy_curves(results.entropy).table.iloc[:0],
+            scaling.load_summary(results.summary).table,
+        )
 
 
-def test_delta_z_collapse_from_files(results, tmp_path, monkeypatch):
-    fake = types.ModuleType("jamming.rigidity")
-    fake.load_rigidity = lambda path: types.SimpleNamespace(table=results.ladders[str(path)])
-    monkeypatch.setitem(sys.modules, "jamming.rigidity", fake)
+def test_delta_z_collapse_from_files(results, tmp_path, rigidity_files):
     _check(delta_z_collapse.make(results.rig, results.summary, results.fits, tmp_path / "dz"))
 
 
-def test_cli_figure_and_scaling(results, tmp_path, monkeypatch):
+def test_cli_figure_and_scaling(results, tmp_path, rigidity_files):
     from jamming.cli import main
 
-    assert main(["figure", "fig4", "--summary", str(results.summary), "--out", str(tmp_path / "f4"),
-                 "--formats", "png"]) == 0
+    assert (
+        main(
+            [
+                "figure",
+                "fig4_constants",
+                "--summary",
+                str(results.summary),
+                "--out",
+                str(tmp_path / "f4"),
+                "--formats",
+                "png",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "f4.png").exists() and not (tmp_path / "f4.pdf").exists()
-    fake = types.ModuleType("jamming.rigidity")
-    fake.load_rigidity = lambda path: types.SimpleNamespace(table=results.ladders[str(path)])
-    monkeypatch.setitem(sys.modules, "jamming.rigidity", fake)
     out = tmp_path / "s.csv"
-    rc = main(["scaling", "--rigidity", *map(str, results.rig), "--forcevolume", *map(str, results.fv),
-               "--angoricity", *map(str, results.curves), "--n-bootstrap", "5", "--out", str(out),
-               "--fits-out", str(tmp_path / "s.json"), "--entropy-out", str(tmp_path / "e.csv")])
+    rc = main(
+        [
+            "scaling",
+            "--rigidity",
+            *map(str, results.rig),
+            "--forcevolume",
+            *map(str, results.fv),
+            "--angoricity",
+            *map(str, results.curves),
+            "--n-bootstrap",
+            "5",
+            "--out",
+            str(out),
+            "--fits-out",
+            str(tmp_path / "s.json"),
+            "--entropy-out",
+            str(tmp_path / "e.csv"),
+        ]
+    )
     assert rc == 0
-    assert len(scaling.load_summary(out)) == len(results.systems)
-    assert main(["scaling", "--rigidity", "x", "--forcevolume", "y", "--n-bootstrap", "-1", "--out", "a",
-                 "--fits-out", "b", "--entropy-out", "c"]) == 2
+    assert len(scaling.load_summary(out).table) == len(results.systems)
+    assert (
+        main(
+            [
+                "scaling",
+                "--rigidity",
+                "x",
+                "--forcevolume",
+                "y",
+                "--n-bootstrap",
+                "-1",
+                "--out",
+                "a",
+                "--fits-out",
+                "b",
+                "--entropy-out",
+                "c",
+            ]
+        )
+        == 2
+    )
+
+
+def test_cli_figure_refuses_missing_and_foreign_inputs(results, tmp_path, capsys):
+    from jamming.cli import main
+
+    assert (
+        main(
+            [
+                "figure",
+                "fig2_force_volume",
+                "--summary",
+                str(results.summary),
+                "--out",
+                str(tmp_path / "f2"),
+            ]
+        )
+        == 2
+    )
+    assert "figure fig2_force_volume needs --forcevolume --d --N" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "figure",
+                "fig4_constants",
+                "--summary",
+                str(results.summary),
+                "--fits",
+                str(results.fits),
+                "--out",
+                str(tmp_path / "f4"),
+            ]
+        )
+        == 2
+    )
+    assert "figure fig4_constants takes no --fits" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_cli_draws_every_figure_from_files(results, tmp_path, rigidity_files):
+    """Each figure through `jamming figure <name>`, its inputs as options (as the workflow calls it)."""
+    from jamming.cli import main
+
+    inputs = {
+        "fig2_force_volume": [
+            "--forcevolume",
+            *map(str, results.fv),
+            "--summary",
+            str(results.summary),
+            "--d",
+            "3",
+            "--N",
+            "128",
+        ],
+        "fig3_angoricity": [
+            "--angoricity",
+            *map(str, results.curves),
+            "--summary",
+            str(results.summary),
+            "--estimator",
+            "logistic",
+        ],
+        "fig4_constants": ["--summary", str(results.summary)],
+        "delta_z_collapse": [
+            "--rigidity",
+            *map(str, results.rig),
+            "--summary",
+            str(results.summary),
+            "--fits",
+            str(results.fits),
+        ],
+        "entropy_comparison": [
+            "--entropy",
+            str(results.entropy),
+            "--summary",
+            str(results.summary),
+        ],
+    }
+    assert set(inputs) | {"fig1_method"} == set(FIGURES)
+    for name, options in inputs.items():
+        assert main(["figure", name, *options, "--out", str(tmp_path / name)]) == 0, name
+        _check([tmp_path / f"{name}.pdf", tmp_path / f"{name}.png"])
 
 
 def test_every_figure_has_a_cli_name():
     import importlib
 
-    for name, module in FIGURES.items():
-        assert hasattr(importlib.import_module(f"jamming.figures.{module}"), "make"), name
+    from jamming.commands.figures import FILE_OPTIONS
+
+    for name in FIGURES:
+        module = importlib.import_module(f"jamming.figures.{name}")
+        assert hasattr(module, "make"), name
+        assert set(module.INPUTS) <= set(FILE_OPTIONS), name
+        assert set(module.SETTINGS) <= {"d", "N", "estimator"}, name
+
+
+def test_figures_do_not_import_each_other():
+    """Shared drawing helpers live in style and insets; no figure imports another."""
+    import ast
+    from pathlib import Path
+
+    import jamming.figures as package
+
+    for path in Path(package.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                for name in names:
+                    for figure in FIGURES:
+                        assert not name.endswith(f"figures.{figure}"), f"{path.name} imports {name}"
 
 
 def test_wedge_equals_force_volume_stage():
@@ -244,14 +405,33 @@ def test_fig1_on_a_real_tiny_series(tmp_path):
     Whether a 16-particle series passes through Delta Z = 1 depends on the seed (some
     stay at Delta Z = 2 down to the floor), so the first of a few seeds that does is used.
     """
-    pytest.importorskip("jamming.packings.ladder")
     from jamming.cli import main
-    from jamming.packings.ladder import load_series
+    from jamming.packings import load_series
 
     for seed in range(5):
         series = tmp_path / f"results/packings/d2/N16/seed{seed}.h5"
-        assert main(["ladder", "--d", "2", "--N", "16", "--seed", str(seed), "--out", str(series),
-                     "--P-max", "0.0101", "--n-per-decade", "40", "--stop-delta-z", "1"]) == 0
+        assert (
+            main(
+                [
+                    "packings",
+                    "--d",
+                    "2",
+                    "--N",
+                    "16",
+                    "--seed",
+                    str(seed),
+                    "--out",
+                    str(series),
+                    "--P-max",
+                    "0.0101",
+                    "--n-per-decade",
+                    "40",
+                    "--stop-delta-z",
+                    "1",
+                ]
+            )
+            == 0
+        )
         if (load_series(series).table["delta_z"] == 1).any():
             break
     else:
@@ -273,7 +453,9 @@ def test_saved_figures_carry_provenance(tmp_path):
 
     fig = plt.figure()
     fig.add_subplot().plot([0, 1], [0, 1])
-    png, pdf = style.save(fig, tmp_path / "p", formats=("png", "pdf"), record=provenance("cafe", seed=3))[0:2]
+    png, pdf = style.save(
+        fig, tmp_path / "p", formats=("png", "pdf"), record=provenance("cafe", seed=3)
+    )[0:2]
     record = json.loads(Image.open(png).text["jamming_provenance"])
     assert record["package_version"] == __version__
     assert record["config_hash"] == "cafe" and record["seed"] == "3"

@@ -1,12 +1,10 @@
 """Force volume / solid angle (jamming.forcevolume): closed forms, invariances, real packings,
-and the failure modes of each method."""
+the failure modes of each method, and the series file."""
 
 from __future__ import annotations
 
 import math
-import sys
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,13 +12,12 @@ import scipy.linalg
 from scipy.spatial import ConvexHull, QhullError
 from scipy.stats import ortho_group
 
-from jamming.io import load_goodrich
 from jamming import forcevolume as fv
-from jamming.packings.contacts import count_contacts
 from jamming.forcevolume import (
     ExactRefused,
     InsufficientHits,
     SeriesSettings,
+    SolidAngleResult,
     force_volume,
     forcevolume_series,
     grundmann_moeller_rule,
@@ -29,53 +26,43 @@ from jamming.forcevolume import (
     solid_angle,
     van_oosterom_strackee,
 )
-
-FIXTURES = Path(__file__).resolve().parents[1] / "data" / "goodrich_packings"
-
+from jamming.io.store import partial_dir
+from jamming.packings.contacts import count_contacts
+from jamming.testsystems import direct_sum, equicorrelated, polygon_cone, weyl_a_sum_zero
 
 # ------------------------------------------------------------------------- helpers
 
 
-def polygon_cone(n: int, half_angle: float):
-    """Cone over a regular spherical n-gon around e_3: (normals, exact solid angle)."""
-    ang = 2 * np.pi * np.arange(n) / n
-    rays = np.c_[np.sin(half_angle) * np.cos(ang), np.sin(half_angle) * np.sin(ang), np.full(n, np.cos(half_angle))]
-    normals = np.cross(rays, np.roll(rays, -1, axis=0))
-    omega = van_oosterom_strackee(np.broadcast_to([0, 0, 1.0], (n, 3)), rays, np.roll(rays, -1, axis=0)).sum()
-    return normals, float(omega)
+def polygon(n: int, half_angle: float):
+    """The polygon cone of jamming.testsystems with its solid angle: (normals, Omega)."""
+    normals, log_p = polygon_cone(n, half_angle)
+    return normals, 4 * math.pi * math.exp(log_p)
 
 
-def direct_sum(a, b):
-    """Rows of the product cone K_a x K_b (its Gaussian probability is P_a P_b)."""
-    (m1, k1), (m2, k2) = a.shape, b.shape
-    return np.vstack([np.hstack([a, np.zeros((m1, k2))]), np.hstack([np.zeros((m2, k1)), b])])
+@pytest.fixture(scope="module")
+def sss_basis(goodrich):
+    """``sss_basis(name, i)``: orthonormal SSS basis of a reference packing by dense SVD of
+    the rigidity matrix (docs/science.md section 3), with Delta Z and the contact forces."""
 
+    def basis(name: str, i: int):
+        packing = goodrich(name, i)
+        pos, diam, box = packing.positions, packing.diameters, packing.box_length
+        contacts, stable, count = count_contacts(pos, diam, box)
+        n, d = pos.shape
+        index = -np.ones(n, dtype=int)
+        index[stable] = np.arange(stable.sum())
+        R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
+        for q, (a, b) in enumerate(contacts.pairs):
+            R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
+            R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
+        F = scipy.linalg.null_space(R.T, rcond=1e-9)
+        assert F.shape[1] == count.delta_z + 1
+        forces = (2 / contacts.contact_distances) * (
+            1 - contacts.distances / contacts.contact_distances
+        )
+        return F, count.delta_z, forces
 
-def log_p_of(result) -> float:
-    k = result.diagnostics["k"]
-    return result.log_value - log_sphere_area(k)
-
-
-def goodrich(name: str, i: int):
-    packing = load_goodrich(FIXTURES / name, i)
-    return packing.positions, packing.diameters, packing.box_length
-
-
-def sss_basis(name: str, i: int):
-    """Orthonormal SSS basis by dense SVD of the rigidity matrix (SCIENCE.md section 3)."""
-    pos, diam, box = goodrich(name, i)
-    contacts, stable, count = count_contacts(pos, diam, box)
-    n, d = pos.shape
-    index = -np.ones(n, dtype=int)
-    index[stable] = np.arange(stable.sum())
-    R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
-    for q, (a, b) in enumerate(contacts.pairs):
-        R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
-        R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
-    F = scipy.linalg.null_space(R.T, rcond=1e-9)
-    assert F.shape[1] == count.delta_z + 1
-    forces = (2 / contacts.contact_distances) * (1 - contacts.distances / contacts.contact_distances)
-    return F, count.delta_z, forces
+    return basis
 
 
 # ------------------------------------------------------------------ closed forms
@@ -130,10 +117,11 @@ def test_positive_orthant_with_redundant_rows_and_rotation(k):
 @pytest.mark.parametrize("k", [3, 6, 30])
 def test_pairwise_correlation_one_half(k):
     # Rows with Gram matrix (I + 11^T)/2: P = 1/(k+1).
-    gram = 0.5 * (np.eye(k) + 1.0)
-    rows = np.linalg.cholesky(gram) @ ortho_group.rvs(k, random_state=k)
+    rows, log_p = equicorrelated(k, 0.5)
+    rows = rows @ ortho_group.rvs(k, random_state=k)
     res = solid_angle(rows, rng=1)
-    truth = log_sphere_area(k) - math.log(k + 1)
+    truth = log_sphere_area(k) + log_p
+    assert log_p == -math.log(k + 1)
     if k == 3:
         assert res.log_value == pytest.approx(truth, abs=1e-12)
     else:
@@ -142,7 +130,7 @@ def test_pairwise_correlation_one_half(k):
 
 
 def test_polygon_cone_redundant_permuted_scaled_rows():
-    normals, omega = polygon_cone(12, 0.3)
+    normals, omega = polygon(12, 0.3)
     rng = np.random.default_rng(2)
     res = solid_angle(normals)
     assert res.log_value == pytest.approx(math.log(omega), abs=1e-12)
@@ -158,7 +146,7 @@ def test_polygon_cone_redundant_permuted_scaled_rows():
 
 @pytest.mark.parametrize("k_extra", [1, 3])
 def test_non_simplicial_triangulation_against_product_cone(k_extra):
-    normals, omega = polygon_cone(12, 0.3)
+    normals, omega = polygon(12, 0.3)
     k = 3 + k_extra
     rows = direct_sum(normals, np.eye(k_extra)) @ ortho_group.rvs(k, random_state=k)
     res = solid_angle(rows, method="exact", rng=4)
@@ -192,7 +180,10 @@ def test_narrow_non_simplicial_cone_cubature_agrees_with_botev_pieces():
     assert gm.diagnostics["route"] == "triangulation_gm" and gm.diagnostics["n_pieces_botev"] == 0
     assert gm.log_stderr < 1e-6 and gm.diagnostics["n_refinements"] == 0
     botev = solid_angle(rows, method="exact", rng=1, force_botev_pieces=True, orthant_samples=4000)
-    assert botev.diagnostics["n_pieces_botev"] == botev.diagnostics["n_simplices"] - botev.diagnostics["n_pieces_flat"]
+    assert (
+        botev.diagnostics["n_pieces_botev"]
+        == botev.diagnostics["n_simplices"] - botev.diagnostics["n_pieces_flat"]
+    )
     assert abs(botev.log_value - gm.log_value) < 4 * botev.log_stderr
     assert gm.log_value < -8  # a genuinely small solid angle
 
@@ -200,10 +191,10 @@ def test_narrow_non_simplicial_cone_cubature_agrees_with_botev_pieces():
 def test_underflow_is_in_log_space():
     # Weyl chamber A_150 as a cone: P = 1/151! ~ e^-601, V underflows nowhere near log V.
     m = 150
-    rows = (np.eye(m + 1)[:-1] - np.eye(m + 1)[1:]) / math.sqrt(2)
-    basis = scipy.linalg.null_space(np.ones((1, m + 1)))  # the sum-zero plane
-    res = solid_angle(rows @ basis, rng=0, orthant_samples=4000)
-    truth = log_sphere_area(m) - math.lgamma(m + 2)
+    rows, log_p = weyl_a_sum_zero(m)  # in the sum-zero plane
+    res = solid_angle(rows, rng=0, orthant_samples=4000)
+    truth = log_sphere_area(m) + log_p
+    assert log_p == -math.lgamma(m + 2)
     assert res.diagnostics["simplicial"]
     assert abs(res.log_value - truth) < 4 * res.log_stderr
     assert res.log_value < -500
@@ -229,7 +220,10 @@ def test_empty_and_trivial_cones():
     assert whole.value == pytest.approx(math.exp(log_sphere_area(5)))
     assert whole.diagnostics["n_zero_rows"] == 3
     with_zero = solid_angle(np.vstack([np.eye(3), np.zeros((2, 3))]))
-    assert with_zero.value == pytest.approx(4 * math.pi / 8) and with_zero.diagnostics["n_zero_rows"] == 2
+    assert (
+        with_zero.value == pytest.approx(4 * math.pi / 8)
+        and with_zero.diagnostics["n_zero_rows"] == 2
+    )
 
 
 def test_bad_input_is_refused():
@@ -257,7 +251,11 @@ def test_grundmann_moeller_is_exact_for_polynomials():
         for _ in range(10):
             a = rng.multinomial(rng.integers(0, 8), np.ones(dim) / dim)
             got = float(np.sum(w * np.prod(x**a, axis=1)))
-            ref = math.factorial(dim) * np.prod([math.factorial(int(v)) for v in a]) / math.factorial(dim + int(a.sum()))
+            ref = (
+                math.factorial(dim)
+                * np.prod([math.factorial(int(v)) for v in a])
+                / math.factorial(dim + int(a.sum()))
+            )
             assert got == pytest.approx(ref, rel=1e-10)
 
 
@@ -306,7 +304,7 @@ def test_montecarlo_agrees_with_exact_and_reports_no_hits():
     mc = solid_angle(rows, method="montecarlo", rng=1, n_samples=400_000)
     assert abs(mc.log_value - ex.log_value) < 4 * mc.log_stderr
     assert mc.diagnostics["hits"] > 1000
-    narrow, _ = polygon_cone(8, 0.01)  # P ~ 2e-5
+    narrow, _ = polygon(8, 0.01)  # P ~ 2e-5
     with pytest.raises(InsufficientHits, match="only .* samples fell in the cone") as info:
         solid_angle(narrow, method="montecarlo", rng=0, n_samples=20_000)
     assert info.value.hits < 20 and info.value.log_upper_bound > math.log(2e-5)
@@ -316,8 +314,10 @@ def test_montecarlo_agrees_with_exact_and_reports_no_hits():
 
 
 def test_exact_refuses_large_dimension_and_auto_falls_back():
-    normals, omega = polygon_cone(12, 0.3)
-    rows = direct_sum(normals, np.eye(9)) @ ortho_group.rvs(12, random_state=9)  # k = 12, not simplicial
+    normals, omega = polygon(12, 0.3)
+    rows = direct_sum(normals, np.eye(9)) @ ortho_group.rvs(
+        12, random_state=9
+    )  # k = 12, not simplicial
     with pytest.raises(ExactRefused, match="max_dim"):
         solid_angle(rows, method="exact")
     res = solid_angle(rows, method="auto", rng=0, auto_exact_max_dim=12, n_particles=500, n_runs=4)
@@ -328,7 +328,7 @@ def test_exact_refuses_large_dimension_and_auto_falls_back():
 
 
 def test_exact_refuses_size_and_time_budgets():
-    normals, _ = polygon_cone(12, 0.3)
+    normals, _ = polygon(12, 0.3)
     rows = direct_sum(normals, direct_sum(normals, np.eye(1)))  # k = 7, 144+ pieces
     with pytest.raises(ExactRefused, match="max_simplices"):
         solid_angle(rows, method="exact", max_simplices=10)
@@ -343,7 +343,7 @@ def test_exact_refuses_size_and_time_budgets():
         solid_angle(wide, method="exact", max_cubature_pieces=30)
 
 
-def test_exact_refuses_a_qhull_that_outlives_its_time_budget():
+def test_exact_refuses_a_qhull_that_outlives_its_time_budget(sss_basis):
     F, dz, _ = sss_basis("3d_bi_N128_Lp-4.0.nc", 4)  # Delta Z = 8: ~3500 rays, a hull for minutes
     with pytest.raises(ExactRefused, match="did not finish the triangulation"):
         force_volume(F, method="exact", time_budget=3.0)
@@ -353,9 +353,10 @@ def test_qhull_errors_are_caught(monkeypatch):
     def broken(*args, **kwargs):
         raise QhullError("QH6271 qhull topology error (wide merge)")
 
-    normals, _ = polygon_cone(12, 0.3)
+    normals, _ = polygon(12, 0.3)
     rows = direct_sum(normals, np.eye(1))
-    monkeypatch.setattr(fv, "ConvexHull", broken)
+    monkeypatch.setattr(fv.exact, "ConvexHull", broken)  # the extreme rays
+    monkeypatch.setattr(fv.cubature, "ConvexHull", broken)  # the triangulation
     with pytest.raises(ExactRefused, match="Qhull failed"):
         solid_angle(rows, method="exact")
 
@@ -363,7 +364,7 @@ def test_qhull_errors_are_caught(monkeypatch):
 # -------------------------------------------------------------- real packings
 
 
-def test_force_volume_of_real_packings_is_basis_independent():
+def test_force_volume_of_real_packings_is_basis_independent(sss_basis):
     F, dz, forces = sss_basis("3d_bi_N128_Lp-4.0.nc", 0)  # Delta Z = 4
     assert dz == 4
     # The physical forces lie in the cone (they are a positive state of self stress).
@@ -382,7 +383,7 @@ def test_force_volume_of_real_packings_is_basis_independent():
     assert c.log_value == pytest.approx(a.log_value, abs=1e-7)
 
 
-def test_real_packing_delta_z_one_and_two():
+def test_real_packing_delta_z_one_and_two(sss_basis):
     F1, dz1, _ = sss_basis("2d_polyuniform_N64_Lp-4.0.nc", 7)
     F2, dz2, _ = sss_basis("2d_polyuniform_N64_Lp-4.0.nc", 8)
     assert (dz1, dz2) == (1, 2)
@@ -395,9 +396,11 @@ def test_real_packing_delta_z_one_and_two():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,i", [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-4.0.nc", 0),
-                                    ("3d_bi_N128_Lp-4.0.nc", 9)])
-def test_exact_and_rare_event_agree_on_real_packings(name, i):
+@pytest.mark.parametrize(
+    "name,i",
+    [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-4.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 9)],
+)
+def test_exact_and_rare_event_agree_on_real_packings(sss_basis, name, i):
     F, dz, _ = sss_basis(name, i)
     ex = force_volume(F, method="exact")
     re = force_volume(F, method="rare_event", rng=11, n_particles=2000, n_runs=4)
@@ -415,7 +418,7 @@ def _steps():
     f0 /= np.linalg.norm(f0)
     phi = np.linspace(-0.3, 0.5, 20)
     f1 = np.linalg.qr(np.c_[np.cos(phi), np.sin(phi)])[0]
-    normals, _ = polygon_cone(9, 0.2)
+    normals, _ = polygon(9, 0.2)
     f2 = np.linalg.qr(normals)[0]
     return [
         (0, 1e-2, 2, "", lambda: f2),
@@ -426,11 +429,15 @@ def _steps():
     ]
 
 
+ATTRS = {"d": 2, "N": 20, "seed": 3}
+
+
 def test_series_csv_rows_and_columns(tmp_path):
     out = tmp_path / "fv.csv"
-    settings = SeriesSettings(max_delta_z=10, n_runs=2, n_particles=200, seed=3)
-    forcevolume_series(_steps(), out, {"config_hash": "x"}, settings)
-    frame, record = load_forcevolume(out)
+    settings = SeriesSettings.from_config(max_delta_z=10, n_runs=2, n_particles=200, seed=3)
+    written = forcevolume_series(_steps(), out, {"config_hash": "x"}, settings, ATTRS)
+    series = load_forcevolume(out)
+    frame, record = series.table, series.attrs["provenance"]
     assert list(frame.columns) == fv.COLUMNS
     assert frame["k"].tolist() == [-3, -2, -1, 0]  # sorted by P; Delta Z = 50 skipped
     assert frame.loc[frame.k == -2, "V_f"].item() == 1.0
@@ -439,49 +446,174 @@ def test_series_csv_rows_and_columns(tmp_path):
     assert np.isnan(missing["log_V_f"].item()) and "counting failed" in missing["note"].item()
     assert not missing["converged"].item()
     assert record["config_hash"] == "x"
-    assert not (tmp_path / "fv.csv.partial.jsonl").exists()
+    assert not partial_dir(out).exists()
+    # what the file is about comes from its header lines, not its path
+    assert series.path == out
+    assert {key: series.attrs[key] for key in ("d", "N", "seed")} == ATTRS
+    assert series.attrs["settings"] == fv.series.asdict(settings)
+    assert written.attrs == series.attrs and written.table.equals(frame)
 
 
-def test_series_resumes_from_partial_file(tmp_path, monkeypatch):
-    import json
-
-    from jamming.io import canonical_json
+def test_reader_refuses_old_and_incomplete_files(tmp_path):
+    from jamming.io import FileFormatError, read_csv, write_csv
 
     out = tmp_path / "fv.csv"
-    settings = SeriesSettings(max_delta_z=10)
-    sig = canonical_json(fv.asdict(settings))
-    fake = {c: 0 for c in fv.COLUMNS} | {"k": 0, "P": 1e-2, "delta_z": 2, "log_V_f": -123.0, "method": "exact", "note": ""}
-    (tmp_path / "fv.csv.partial.jsonl").write_text(json.dumps({"signature": sig}) + "\n" + json.dumps(fake) + "\n{torn")
-    frame = forcevolume_series(_steps(), out, {}, settings)
+    settings = SeriesSettings.from_config(max_delta_z=10, n_runs=2, n_particles=200, seed=3)
+    forcevolume_series(_steps(), out, {}, settings, ATTRS)
+    frame, header = read_csv(out, fv.KIND)
+    old = tmp_path / "old.csv"  # the columns before the one uncertainty name
+    write_csv(
+        old,
+        frame.rename(columns={"V_f_err": "stderr", "log_V_f_err": "log_stderr"}),
+        fv.KIND,
+        header,
+    )
+    with pytest.raises(FileFormatError, match=r"without columns \['V_f_err', 'log_V_f_err'\]"):
+        load_forcevolume(old)
+    headless = tmp_path / "headless.csv"
+    write_csv(headless, frame, fv.KIND, {key: v for key, v in header.items() if key != "N"})
+    with pytest.raises(FileFormatError, match=r"header lines \['N'\]"):
+        load_forcevolume(headless)
+
+
+def test_series_resumes_from_the_step_store(tmp_path):
+    from jamming.io import SettingsMismatch, StepStore
+
+    out = tmp_path / "fv.csv"
+    settings = SeriesSettings.from_config(max_delta_z=10)
+    fake = {c: 0 for c in fv.COLUMNS} | {
+        "k": 0,
+        "P": 1e-2,
+        "delta_z": 2,
+        "log_V_f": -123.0,
+        "method": "exact",
+        "note": "",
+    }
+    with StepStore(out, fv.KIND, fv.series.asdict(settings), {}) as store:
+        store.save(0, fake)
+    frame = forcevolume_series(_steps(), out, {}, settings, {**ATTRS, "seed": 0}).table
     assert frame.loc[frame.k == 0, "log_V_f"].item() == -123.0  # reused, not recomputed
-    # Other settings: the partial file is ignored.
-    frame = forcevolume_series(_steps(), out, {}, SeriesSettings(max_delta_z=9))
+    # Other settings: refused with the keys that differ; --no-resume starts afresh.
+    with StepStore(out, fv.KIND, fv.series.asdict(settings), {}) as store:
+        store.save(0, fake)
+    other = SeriesSettings.from_config(max_delta_z=9)
+    with pytest.raises(SettingsMismatch, match="max_delta_z: saved 10, now 9"):
+        forcevolume_series(_steps(), out, {}, other, {**ATTRS, "seed": 0})
+    frame = forcevolume_series(_steps(), out, {}, other, {**ATTRS, "seed": 0}, resume=False).table
     assert frame.loc[frame.k == 0, "log_V_f"].item() != -123.0
+
+
+def test_interrupted_series_equals_uninterrupted_one(tmp_path):
+    """Each step has its own random stream: steps saved before a kill, and steps computed
+    after the resume, are bitwise those of a run that was never interrupted."""
+    import pandas as pd
+
+    from jamming.io import SettingsMismatch
+
+    settings = SeriesSettings.from_config(
+        max_delta_z=10, exact_max_delta_z=2, n_runs=2, n_particles=200, seed=3
+    )
+    normals, _ = polygon(8, 0.15)
+    rare = np.linalg.qr(direct_sum(normals, normals))[
+        0
+    ]  # k = 6 > exact_max_delta_z + 1: rare_event
+
+    def steps(stop_at=None):
+        for k, P, dz, flag, get in [
+            (2, 5e-2, 5, "", lambda: rare),
+            *_steps()[:4],
+            (-4, 4e-4, 5, "", lambda: rare),
+        ]:
+            if k == stop_at:
+                raise KeyboardInterrupt
+            yield k, P, dz, flag, get
+
+    source = {"source_sha256": "a"}
+    whole = forcevolume_series(steps(), tmp_path / "a.csv", {}, settings, ATTRS, source=source)
+    assert (whole.table["method"] == "rare_event").sum() == 2
+    out = tmp_path / "b.csv"
+    with pytest.raises(KeyboardInterrupt):
+        forcevolume_series(steps(stop_at=-2), out, {}, settings, ATTRS, source=source)
+    assert partial_dir(out).is_dir() and not out.exists()
+    with pytest.raises(SettingsMismatch, match="source_sha256: saved 'a', now 'b'"):
+        forcevolume_series(steps(), out, {}, settings, ATTRS, source={"source_sha256": "b"})
+    resumed = forcevolume_series(steps(), out, {}, settings, ATTRS, source=source)
+    cols = [c for c in fv.COLUMNS if c != "seconds"]
+    pd.testing.assert_frame_equal(resumed.table[cols], whole.table[cols], check_exact=True)
+
+
+def test_settings_defaults_come_from_the_schema():
+    from jamming.config import section_defaults
+
+    settings = SeriesSettings.from_config(seed=5)
+    assert {
+        key: getattr(settings, key) for key in section_defaults("forcevolume")
+    } == section_defaults("forcevolume")
+    assert settings.seed == 5
+    with pytest.raises(TypeError):
+        SeriesSettings(max_delta_z=10)  # no defaults in code
+    with pytest.raises(ValueError, match="unknown force-volume settings"):
+        SeriesSettings.from_config(n_run=3)
+    with pytest.raises(ValueError, match="n_runs must be >= 2"):
+        SeriesSettings.from_config(n_runs=1)
+    with pytest.raises(ValueError, match="seed"):
+        forcevolume_series([], "unused.csv", {}, settings, ATTRS)  # seed 3 != 5
+
+
+def test_results_are_estimates():
+    from jamming.estimate import Estimate
+
+    res = solid_angle(np.eye(3) + 0.1, method="montecarlo", rng=0, n_samples=100_000)
+    assert isinstance(res, Estimate) and isinstance(res, SolidAngleResult)
+    assert res.stderr == pytest.approx(res.value * res.log_stderr, rel=1e-12)
+    assert res.log_value == pytest.approx(math.log(res.value), rel=1e-12)
 
 
 def test_command_line(tmp_path, monkeypatch, capsys):
     import pandas as pd
 
+    import jamming.rigidity as rigidity
     from jamming import cli
 
     steps = _steps()[:4]
-    table = pd.DataFrame({"k": [s[0] for s in steps], "P": [s[1] for s in steps],
-                          "delta_z": [s[2] for s in steps], "flag": [s[3] for s in steps]})
+    table = pd.DataFrame(
+        {
+            "k": [s[0] for s in steps],
+            "P": [s[1] for s in steps],
+            "delta_z": [s[2] for s in steps],
+            "flag": [s[3] for s in steps],
+        }
+    )
     bases = {s[0]: s[4]() for s in steps}
-    series = types.SimpleNamespace(table=table, sss=lambda k: bases[k])
-    rigidity = sys.modules.get("jamming.rigidity")
-    if rigidity is None:  # pragma: no cover - the rigidity stage not yet present
-        rigidity = types.ModuleType("jamming.rigidity")
-        monkeypatch.setitem(sys.modules, "jamming.rigidity", rigidity)
-    else:
-        import jamming.rigidity as rigidity
-    monkeypatch.setattr(rigidity, "load_rigidity", lambda path: series, raising=False)
+    series = types.SimpleNamespace(
+        table=table, sss=lambda k: bases[k], attrs={"d": 2, "N": 20, "seed": 1}
+    )
+    monkeypatch.setattr(rigidity, "load_rigidity", lambda path: series)
     src = tmp_path / "in.h5"
     src.write_bytes(b"")
     out = tmp_path / "out.csv"
-    assert cli.main(["forcevolume", str(src), str(out), "--max-delta-z", "5", "--seed", "1", "--config-hash", "abc"]) == 0
-    frame, record = load_forcevolume(out)
-    assert len(frame) == 4 and record["config_hash"] == "abc" and record["seed"] == "1"
+    assert (
+        cli.main(
+            [
+                "forcevolume",
+                str(src),
+                str(out),
+                "--max-delta-z",
+                "5",
+                "--seed",
+                "1",
+                "--config-hash",
+                "abc",
+            ]
+        )
+        == 0
+    )
+    result = load_forcevolume(out)
+    frame, record = result.table, result.attrs["provenance"]
+    assert len(frame) == 4 and record["config_hash"] == "abc" and result.attrs["seed"] == 1
+    assert result.attrs["settings"]["max_delta_z"] == 5 and result.attrs["d"] == 2
     assert cli.main(["forcevolume", str(src), str(out), "--n-runs", "1"]) == 2
     assert "n_runs must be >= 2" in capsys.readouterr().err
+    assert cli.main(["forcevolume", str(src), str(out), "--seed", "2"]) == 2
+    assert "differs from the seed 1" in capsys.readouterr().err
     assert cli.main(["forcevolume", str(tmp_path / "nope.h5"), str(out)]) == 2

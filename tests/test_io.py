@@ -27,12 +27,25 @@ from jamming.io import (
 
 def test_provenance_has_every_field():
     record = provenance({"a": 1}, seed=7, stage="test")
-    for key in ("package_version", "git_commit", "config_hash", "seed", "library_versions", "created_utc"):
+    for key in (
+        "package_version",
+        "git_commit",
+        "config_hash",
+        "seed",
+        "library_versions",
+        "created_utc",
+    ):
         assert record[key]
     assert record["package_version"] == __version__
     assert record["seed"] == "7"
     assert record["config_hash"] == config_hash({"a": 1})
-    assert set(json.loads(record["library_versions"])) >= {"numpy", "scipy", "numba", "h5py", "python"}
+    assert set(json.loads(record["library_versions"])) >= {
+        "numpy",
+        "scipy",
+        "numba",
+        "h5py",
+        "python",
+    }
     assert provenance("abcd")["config_hash"] == "abcd"
 
 
@@ -90,7 +103,9 @@ def test_csv_roundtrip_keeps_full_precision(tmp_path):
 
 
 def test_json_roundtrip(tmp_path):
-    path = write_json(tmp_path / "f.json", {"A": np.float64(2.5)}, "angoricity_fit", provenance("h"))
+    path = write_json(
+        tmp_path / "f.json", {"A": np.float64(2.5)}, "angoricity_fit", provenance("h")
+    )
     doc = read_json(path, "angoricity_fit")
     assert doc["A"] == 2.5 and doc["provenance"]["config_hash"] == "h"
     with pytest.raises(FileFormatError):
@@ -103,7 +118,9 @@ def test_atomic_writes_are_readable_by_others_under_the_umask(tmp_path):
 
     old = os.umask(0o022)
     try:
-        path = write_csv(tmp_path / "m.csv", pd.DataFrame({"a": [1]}), "summary_table", provenance("h"))
+        path = write_csv(
+            tmp_path / "m.csv", pd.DataFrame({"a": [1]}), "summary_table", provenance("h")
+        )
     finally:
         os.umask(old)
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
@@ -121,7 +138,10 @@ def test_goodrich_reader_checks_the_file(tmp_path, goodrich_dir):
             f["pos"] = np.zeros((1, 6))
         load_goodrich(foreign, 0)
     skewed = tmp_path / "skewed.nc"
-    with h5py.File(goodrich_dir / "2d_polyuniform_N64_Lp-4.0.nc") as src, h5py.File(skewed, "w") as f:
+    with (
+        h5py.File(goodrich_dir / "2d_polyuniform_N64_Lp-4.0.nc") as src,
+        h5py.File(skewed, "w") as f,
+    ):
         for key in ("pos", "rad", "Energy", "Stress"):
             f[key] = src[key][()]
         box = src["box"][()].copy()

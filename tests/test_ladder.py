@@ -1,26 +1,30 @@
 """The pressure ladder: targets met on every saved step, Delta Z counting, bitwise
 reproducibility, kill-and-resume, bad arguments, and (slow) phi_J and B(d)."""
 
+import dataclasses
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from jamming.io import SettingsMismatch, partial_dir
 from jamming.packings import ladder
 from jamming.packings.contacts import count_contacts
-from jamming.packings.ladder import (BranchEndError, ConvergenceError, LadderSettings, load_series, partial_dir,
-                            run_ladder)
-from jamming.packings.minimize import MinimizationError
-from jamming.packings.minimize import residual
+from jamming.packings.ladder import BranchEndError, ConvergenceError, LadderSettings, run_ladder
+from jamming.packings.minimize import MinimizationError, residual
 from jamming.packings.potential import energy_and_pressure, packing_fraction
+from jamming.packings.series import load_series
 
-REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(P_start=1e-2, P_max=3e-2, n_per_decade=5)
+
+
+def settings_of(**values) -> LadderSettings:
+    """LadderSettings with the schema's defaults for every config key not given."""
+    return LadderSettings.from_config(**values)
 
 
 def quiet(_):
@@ -32,7 +36,8 @@ def check_series(path, settings):
     t = series.table
     assert list(t["P"]) == sorted(t["P"])
     assert series.attrs["d"] == settings.d and series.attrs["N"] == settings.N
-    assert series.attrs["jamming_kind"] == "packing_series"
+    assert series.attrs["jamming_kind"] == "packings_series"
+    assert series.attrs["settings"] == settings.as_dict()
     assert "provenance_git_commit" in series.attrs
     ks = sorted(series.ks)
     assert ks == list(range(ks[0], ks[-1] + 1)) and 0 in ks
@@ -76,7 +81,7 @@ def check_series(path, settings):
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    settings = LadderSettings(d=2, N=32, seed=0, **SMALL)
+    settings = settings_of(d=2, N=32, seed=0, **SMALL)
     out = tmp_path_factory.mktemp("ladder") / "seed0.h5"
     run_ladder(settings, out, log=quiet)
     return settings, out
@@ -93,7 +98,7 @@ def test_small_ladder_meets_every_target(small_run):
 
 @pytest.mark.parametrize("d,n,seed", [(3, 32, 1), (2, 12, 0)])
 def test_ci_sizes_end_cleanly(tmp_path, d, n, seed):
-    settings = LadderSettings(d=d, N=n, seed=seed, **SMALL)
+    settings = settings_of(d=d, N=n, seed=seed, **SMALL)
     out = tmp_path / "s.h5"
     run_ladder(settings, out, log=quiet)
     check_series(out, settings)
@@ -122,7 +127,7 @@ def test_same_seed_is_bitwise_identical(small_run, tmp_path):
     run_ladder(settings, again, log=quiet)
     assert_bitwise_equal(out, again)
     other = tmp_path / "other.h5"
-    run_ladder(LadderSettings(d=2, N=32, seed=1, **SMALL), other, log=quiet)
+    run_ladder(settings_of(d=2, N=32, seed=1, **SMALL), other, log=quiet)
     assert not np.array_equal(load_series(other).packing(0)[0], load_series(out).packing(0)[0])
 
 
@@ -138,14 +143,65 @@ def test_interrupted_in_process_run_resumes_to_same_numbers(small_run, tmp_path)
     assert_bitwise_equal(out, resumed)
 
 
+def test_checkpoint_of_other_settings_is_refused_and_no_resume_starts_afresh(small_run, tmp_path):
+    settings, out = small_run
+    path = tmp_path / "mismatch.h5"
+    with pytest.raises(SystemExit):
+        run_ladder(settings, path, log=quiet, stop_after=2)
+    other = settings_of(d=2, N=32, seed=0, **dict(SMALL, P_tolerance=2e-5))
+    with pytest.raises(SettingsMismatch, match="P_tolerance"):
+        run_ladder(other, path, log=quiet)
+    assert len(list(partial_dir(path).glob("k*.h5"))) == 2 and not path.exists()
+    lines = []
+    run_ladder(settings, path, log=lines.append, resume=False)
+    assert not lines[0].startswith("resuming")
+    assert_bitwise_equal(out, path)
+    assert not partial_dir(path).exists()
+
+
+def test_settings_defaults_come_from_the_schema():
+    from jamming.config import section_defaults
+
+    schema = section_defaults("packing")
+    fields = {f.name: f for f in dataclasses.fields(LadderSettings)}
+    for key in schema:
+        assert fields[key].default is dataclasses.MISSING, key
+    settings = LadderSettings.from_config(d=3, N=32, seed=0, packing={"P_max": 0.05})
+    assert settings.P_max == 0.05 and settings.n_per_decade == schema["n_per_decade"]
+    with pytest.raises(ValueError, match="P_maxx"):
+        LadderSettings.from_config(d=3, N=32, seed=0, P_maxx=0.05)
+    from jamming.cli import build_parser
+
+    args = build_parser().parse_args(
+        ["packings", "--d", "3", "--N", "32", "--seed", "0", "--out", "x.h5"]
+    )
+    assert {key: getattr(args, key) for key in schema} == schema
+    assert args.resume and args.stop_delta_z == 0
+
+
 def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
-    settings = LadderSettings(d=3, N=32, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=10)
-    args = [sys.executable, "-m", "jamming.cli", "ladder", "--d", "3", "--N", "32", "--seed", "2",
-            "--P-max", "0.1", "--n-per-decade", "10"]
+    settings = settings_of(d=3, N=32, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=10)
+    args = [
+        sys.executable,
+        "-m",
+        "jamming.cli",
+        "packings",
+        "--d",
+        "3",
+        "--N",
+        "32",
+        "--seed",
+        "2",
+        "--P-max",
+        "0.1",
+        "--n-per-decade",
+        "10",
+    ]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     killed = tmp_path / "killed.h5"
-    proc = subprocess.Popen(args + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        args + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     folder = partial_dir(killed)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(folder.glob("k*.h5"))) < 3 and proc.poll() is None:
@@ -177,19 +233,35 @@ def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
 )
 def test_bad_arguments_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        LadderSettings(seed=0, **kwargs)
+        settings_of(seed=0, **kwargs)
 
 
 def test_cli_refuses_bad_arguments_before_work(tmp_path):
     out = tmp_path / "x.h5"
-    rc = subprocess.run([sys.executable, "-m", "jamming.cli", "ladder", "--d", "1", "--N", "10",
-                         "--seed", "0", "--out", str(out)], capture_output=True, text=True)
+    rc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jamming.cli",
+            "packings",
+            "--d",
+            "1",
+            "--N",
+            "10",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert rc.returncode == 2 and "d=1" in rc.stderr
     assert not out.exists() and not partial_dir(out).exists()
 
 
 def test_nonconverging_step_names_the_system_and_keeps_finished_steps(tmp_path):
-    settings = LadderSettings(d=3, N=32, seed=0, max_fire_iterations=30, **SMALL)
+    settings = settings_of(d=3, N=32, seed=0, max_fire_iterations=30, **SMALL)
     out = tmp_path / "fail.h5"
     with pytest.raises(ConvergenceError) as info:
         run_ladder(settings, out, log=quiet)
@@ -199,13 +271,47 @@ def test_nonconverging_step_names_the_system_and_keeps_finished_steps(tmp_path):
     assert not out.exists()
 
 
+def test_cli_exits_1_on_a_step_that_does_not_converge_and_keeps_the_checkpoint(tmp_path):
+    out = tmp_path / "fail.h5"
+    rc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jamming.cli",
+            "packings",
+            "--d",
+            "3",
+            "--N",
+            "32",
+            "--seed",
+            "0",
+            "--P-max",
+            "0.03",
+            "--n-per-decade",
+            "5",
+            "--max-fire-iterations",
+            "30",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert rc.returncode == 1, rc.stderr
+    assert (
+        "jamming packings: error: d=3, N=32, seed=0" in rc.stderr
+        and "residual reached" in rc.stderr
+    )
+    assert not out.exists() and partial_dir(out).is_dir()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("d,phi_range,B", [(2, (0.825, 0.855), 2.1), (3, (0.625, 0.655), 6.0)])
 def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
-    """N = 256: phi where Delta Z reaches 0 within the literature range (SCIENCE.md 2:
+    """N = 256: phi where Delta Z reaches 0 within the literature range (docs/science.md 2:
     0.84 / 0.64 for N -> infinity; O'Hern 2003: 0.842, 0.639) and Delta Z / (N sqrt P)
     near B(d) at P = 1e-2 (P N^2 = 655 >> 1), within 25 %."""
-    settings = LadderSettings(d=d, N=256, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=3)
+    settings = settings_of(d=d, N=256, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=3)
     out = tmp_path / "s.h5"
     run_ladder(settings, out, log=quiet)
     t = load_series(out).table
@@ -218,8 +324,8 @@ def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
     assert 0.75 * B <= b <= 1.25 * B
 
 
-def _stored_step(name):
-    data = np.load(REPO / "tests" / "data" / name)
+def _stored_step(folder, name):
+    data = np.load(folder / name)
     previous = {key: data[key] for key in ("positions", "positions_lo", "diameters")}
     previous.update({key: float(data[key]) for key in ("box_length", "phi", "P", "dP_dphi")})
     return previous, {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
@@ -233,7 +339,9 @@ def _record_trials(monkeypatch, fail_first=0):
     def recording(positions, diameters, box_length, *args, **kwargs):
         if len(trials) < fail_first:
             trials.append((packing_fraction(diameters, box_length, len(positions[0])), None))
-            raise MinimizationError("injected", residual=1.0, fire_iterations=7, newton_iterations=0)
+            raise MinimizationError(
+                "injected", residual=1.0, fire_iterations=7, newton_iterations=0
+            )
         result = original(positions, diameters, box_length, *args, **kwargs)
         trials.append((packing_fraction(diameters, box_length, len(positions[0])), result.jammed))
         return result
@@ -245,14 +353,14 @@ def _record_trials(monkeypatch, fail_first=0):
 SEED3 = dict(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20)
 
 
-def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch):
+def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch, test_data):
     """Regression (d=2, N=256, seed=3, 20 per decade, k=-11): the first trial, a whole
     step down from k=-10, unjams at phi_u = 0.8503076; the branch followed from the next
     (jammed) trial is still jammed at phi_u with P = 0.002836 > P* = 0.0028184. The old
     secant took phi_u as a lower bound for every later trial, bisected into it and failed
     after 30 adjustments; the target lies below phi_u on the followed branch."""
-    settings = LadderSettings(**SEED3)
-    previous, before = _stored_step("ladder_d2_N256_seed3_k-10.npz")
+    settings = settings_of(**SEED3)
+    previous, before = _stored_step(test_data, "ladder_d2_N256_seed3_k-10.npz")
     trials = _record_trials(monkeypatch)
     step = ladder.next_step(settings, previous, before, -11)
     P_target = settings.pressure(-11)
@@ -267,12 +375,12 @@ def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch)
     assert step["adjustments"] == len(trials) <= 10
 
 
-def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch):
+def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch, test_data):
     """A trial that does not minimise (d=3, N=256, seed=1, k=-53: Newton stalled at
     1.18e-10 > 1e-10) used to stop the series; now it bounds phi and the step converges
     from the same start to the same tolerances."""
-    settings = LadderSettings(**SEED3)
-    previous, before = _stored_step("ladder_d2_N256_seed3_k-10.npz")
+    settings = settings_of(**SEED3)
+    previous, before = _stored_step(test_data, "ladder_d2_N256_seed3_k-10.npz")
     trials = _record_trials(monkeypatch, fail_first=2)
     step = ladder.next_step(settings, previous, before, -11)
     assert abs(step["P"] / settings.pressure(-11) - 1) <= settings.P_tolerance
@@ -282,22 +390,24 @@ def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch):
     assert step["fire_iterations"] >= 14
 
 
-def test_branch_that_unjams_above_the_target_ends_the_way_down(monkeypatch, tmp_path):
+def test_branch_that_unjams_above_the_target_ends_the_way_down(monkeypatch, tmp_path, test_data):
     """d=2, N=128, seed=2 (20 per decade): the Delta Z = 1 branch from k=-51 ends between
     P = 2.59e-5 and 2.57e-5; every decompression towards P(-52) = 2.51e-5 unjams the
     packing completely. That is reported as BranchEndError (not 30 futile adjustments
     and a 2e6-iteration FIRE stall), and the ladder ends its way down there."""
-    settings = LadderSettings(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)
-    previous, before = _stored_step("ladder_d2_N128_seed2_k-51.npz")
+    settings = settings_of(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+    previous, before = _stored_step(test_data, "ladder_d2_N128_seed2_k-51.npz")
     trials = _record_trials(monkeypatch)
-    with pytest.raises(BranchEndError, match=r"N=128, seed=2, target P=2\.51189e-05: the branch ends"):
+    with pytest.raises(
+        BranchEndError, match=r"N=128, seed=2, target P=2\.51189e-05: the branch ends"
+    ):
         ladder.next_step(settings, previous, before, -52)
     assert len(trials) <= 8 and sum(j is False for _, j in trials) == ladder.BRANCH_END_BASES
     assert min(phi for phi, j in trials if j) > max(phi for phi, j in trials if j is False)
 
     # the ladder: BranchEndError on the way down -> low_end "unjammed", complete, k contiguous
     monkeypatch.undo()
-    small = LadderSettings(d=2, N=32, seed=0, **SMALL)
+    small = settings_of(d=2, N=32, seed=0, **SMALL)
     real = ladder.next_step
 
     def ending(settings_, previous_, before_, k):

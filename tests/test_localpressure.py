@@ -7,8 +7,8 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import GOODRICH_FILES as FILES
 
-from jamming.io import load_goodrich
 from jamming import io
 from jamming.localpressure import (
     KIND,
@@ -22,13 +22,12 @@ from jamming.localpressure import (
     write_samples,
 )
 from jamming.packings.potential import mean_particle_volume, packing_fraction
-
-FILES = ["2d_polyuniform_N64_Lp-1.0.nc", "2d_polyuniform_N64_Lp-4.0.nc",
-         "3d_bi_N128_Lp-1.0.nc", "3d_bi_N128_Lp-4.0.nc"]
+from jamming.packings.space import minimum_image
 
 
-def goodrich(path, i):
-    packing = load_goodrich(path, i)
+def arrays(goodrich, name, i):
+    """(positions, diameters, box_length, O'Hern pressure) of a reference packing."""
+    packing = goodrich(name, i)
     return packing.positions, packing.diameters, packing.box_length, packing.pressure_ohern
 
 
@@ -37,8 +36,7 @@ def brute_force_moments(pos, diam, L):
     n = len(pos)
     g = np.zeros(n)
     for i in range(n):
-        sep = pos - pos[i]
-        sep -= L * np.round(sep / L)
+        sep = minimum_image(pos - pos[i], L)
         r = np.sqrt((sep**2).sum(axis=1))
         s = 0.5 * (diam + diam[i])
         touch = (r < s) & (np.arange(n) != i)
@@ -50,17 +48,17 @@ def brute_force_moments(pos, diam, L):
 def brute_force_members(pos, L, centers, m):
     out = []
     for c in centers:
-        sep = pos - pos[c]
-        sep -= L * np.round(sep / L)
+        sep = minimum_image(pos - pos[c], L)
         out.append(np.argsort((sep**2).sum(axis=1), kind="stable")[: m + 1])
     return np.array(out)
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_sum_of_force_moments_is_the_reference_pressure(goodrich_dir, name):
-    """sum_i g_i = sum over contacts f r, so P = Vp sum g / (d V) = 2 Vp p_OHern (SCIENCE 1)."""
+def test_sum_of_force_moments_is_the_reference_pressure(goodrich, name):
+    """sum_i g_i = sum over contacts f r, so P = Vp sum g / (d V) = 2 Vp p_OHern
+    (docs/science.md section 1)."""
     for i in range(10):
-        pos, diam, L, p_ohern = goodrich(goodrich_dir / name, i)
+        pos, diam, L, p_ohern = arrays(goodrich, name, i)
         d = pos.shape[1]
         g = particle_force_moments(pos, diam, L)
         assert np.all(g >= 0)
@@ -68,12 +66,16 @@ def test_sum_of_force_moments_is_the_reference_pressure(goodrich_dir, name):
 
 
 @pytest.mark.parametrize("name", FILES[1:3])
-def test_force_moments_and_members_match_brute_force(goodrich_dir, name):
-    pos, diam, L, _ = goodrich(goodrich_dir / name, 3)
+def test_force_moments_and_members_match_brute_force(goodrich, name):
+    pos, diam, L, _ = arrays(goodrich, name, 3)
     # Positions outside the box and shifted by whole box lengths: same packing.
     pos = pos + L * np.random.default_rng(0).integers(-2, 3, pos.shape)
-    np.testing.assert_allclose(particle_force_moments(pos, diam, L),
-                               brute_force_moments(pos, diam, L), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        particle_force_moments(pos, diam, L),
+        brute_force_moments(pos, diam, L),
+        rtol=1e-12,
+        atol=1e-15,
+    )
     centers = np.arange(len(pos))
     for m in (1, 8, 20):
         got = cluster_members(pos, L, centers, m)
@@ -83,9 +85,9 @@ def test_force_moments_and_members_match_brute_force(goodrich_dir, name):
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_whole_system_cluster_gives_the_global_pressure(goodrich_dir, name):
+def test_whole_system_cluster_gives_the_global_pressure(goodrich, name):
     """m = N - 1: every cluster is the packing, and with kappa = phi, Pi = P exactly."""
-    pos, diam, L, p_ohern = goodrich(goodrich_dir / name, 0)
+    pos, diam, L, p_ohern = arrays(goodrich, name, 0)
     n, d = pos.shape
     kappa = packing_fraction(diam, L, d)
     pi = local_pressures(pos, diam, L, n - 1, kappa, np.arange(0, n, 7))
@@ -93,9 +95,9 @@ def test_whole_system_cluster_gives_the_global_pressure(goodrich_dir, name):
     np.testing.assert_allclose(pi, P_paper, rtol=1e-12)
 
 
-def test_mean_local_pressure_over_all_centres(goodrich_dir):
+def test_mean_local_pressure_over_all_centres(goodrich):
     """Every particle as a centre: sum_c G_c = sum_i g_i * (clusters containing i)."""
-    pos, diam, L, p_ohern = goodrich(goodrich_dir / FILES[3], 2)
+    pos, diam, L, p_ohern = arrays(goodrich, FILES[3], 2)
     n, d = pos.shape
     m = 20
     g = particle_force_moments(pos, diam, L)
@@ -110,8 +112,8 @@ def test_mean_local_pressure_over_all_centres(goodrich_dir):
     assert pi.mean() == pytest.approx(P_paper, rel=0.1)
 
 
-def test_invariances_translation_relabelling_and_length_unit(goodrich_dir):
-    pos, diam, L, _ = goodrich(goodrich_dir / FILES[2], 5)
+def test_invariances_translation_relabelling_and_length_unit(goodrich):
+    pos, diam, L, _ = arrays(goodrich, FILES[2], 5)
     n, d = pos.shape
     centers = np.arange(0, n, 3)
     base = local_pressures(pos, diam, L, 12, 0.6, centers)
@@ -126,8 +128,8 @@ def test_invariances_translation_relabelling_and_length_unit(goodrich_dir):
     np.testing.assert_allclose(scaled, base, rtol=1e-10)
 
 
-def test_bad_input_is_refused(goodrich_dir):
-    pos, diam, L, _ = goodrich(goodrich_dir / FILES[0], 0)
+def test_bad_input_is_refused(goodrich):
+    pos, diam, L, _ = arrays(goodrich, FILES[0], 0)
     n = len(pos)
     with pytest.raises(ValueError, match="m=64"):
         local_pressures(pos, diam, L, n, 0.8, np.arange(3))
@@ -150,9 +152,9 @@ def test_draw_centers_distinct_up_to_N():
 class Ladder:
     """A series of the Goodrich packings standing in for ladder steps."""
 
-    def __init__(self, path, ks):
+    def __init__(self, goodrich, name, ks):
         self.ks = list(ks)
-        self.steps = {k: goodrich(path, i) for i, k in enumerate(self.ks)}
+        self.steps = {k: arrays(goodrich, name, i) for i, k in enumerate(self.ks)}
 
     def packing(self, k):
         pos, diam, L, _ = self.steps[k]
@@ -163,8 +165,8 @@ class Ladder:
         return 2 * mean_particle_volume(diam, pos.shape[1]) * p
 
 
-def test_sample_series_one_kappa_recorded_centres_reproducible(goodrich_dir, tmp_path):
-    lad = Ladder(goodrich_dir / FILES[3], [-2, -1, 0, 1])
+def test_sample_series_one_kappa_recorded_centres_reproducible(goodrich, tmp_path):
+    lad = Ladder(goodrich, FILES[3], [-2, -1, 0, 1])
     steps = [(k, lad.P(k)) for k in lad.ks]
     a = sample_series(steps, lad.packing, m=10, n_clusters=50, seed=7)
     b = sample_series(steps, lad.packing, m=10, n_clusters=50, seed=7)
@@ -174,8 +176,9 @@ def test_sample_series_one_kappa_recorded_centres_reproducible(goodrich_dir, tmp
     for k in lad.ks:
         np.testing.assert_array_equal(a.samples(k), b.samples(k))
         pos, diam, L = lad.packing(k)
-        np.testing.assert_allclose(a.samples(k), local_pressures(pos, diam, L, 10, kappa,
-                                                                 a.centers[k]), rtol=1e-14)
+        np.testing.assert_allclose(
+            a.samples(k), local_pressures(pos, diam, L, 10, kappa, a.centers[k]), rtol=1e-14
+        )
         assert len(np.unique(a.centers[k])) == 50
     assert not np.array_equal(a.centers[-2], a.centers[-1])  # fresh clusters every step
     c = sample_series(steps, lad.packing, m=10, n_clusters=50, seed=8)
@@ -184,35 +187,50 @@ def test_sample_series_one_kappa_recorded_centres_reproducible(goodrich_dir, tmp
     write_samples(path, a, io.provenance("abc", 7))
     back = load_samples(path)
     assert back.kappa == kappa and back.attrs["m"] == 10 and back.attrs["d"] == 3
+    # What the file is about is in its root attributes; provenance apart; the path kept.
+    assert back.attrs["N"] == 128 and back.attrs["seed"] == 7 and back.path == path
+    assert back.attrs["provenance"]["config_hash"] == "abc" and "jamming_kind" not in back.attrs
+    assert back.attrs["reference_k"] == 0 and back.attrs["n_clusters"] == 50
     assert list(back.table["k"]) == list(a.table["k"]) and np.all(np.diff(back.pressures) >= 0)
     for k in lad.ks:
         np.testing.assert_array_equal(back.samples(k), a.samples(k))
         np.testing.assert_array_equal(back.centers[k], a.centers[k])
     with pytest.raises(io.FileFormatError, match="localpressure_series"):
-        with io.hdf5_atomic(tmp_path / "other.h5", "packing_series", io.provenance()) as f:
+        with io.hdf5_atomic(tmp_path / "other.h5", "packings_series", io.provenance()) as f:
             f.attrs["x"] = 1
         load_samples(tmp_path / "other.h5")
 
 
-def test_sample_series_refuses_bad_settings(goodrich_dir):
-    lad = Ladder(goodrich_dir / FILES[0], [0])
+def test_sample_series_refuses_bad_settings(goodrich):
+    lad = Ladder(goodrich, FILES[0], [0])
     with pytest.raises(ValueError, match="m=64"):
         sample_series([(0, 1e-3)], lad.packing, m=64, n_clusters=10, seed=0)
     with pytest.raises(ValueError, match="no steps"):
         sample_series([], lad.packing, m=5, n_clusters=10, seed=0)
 
 
-def write_packing_series(path, lad, d, n):
-    """A packing_series file in the CONTRACTS.md layout, for the command line."""
+def write_packings_series(path, lad, d, n):
+    """A packings series file in the docs/contracts.md layout (the fields that the
+    local-pressure stage reads), for the command line."""
+    from jamming.packings.series import KIND as PACKINGS_KIND
+    from jamming.packings.series import step_name
+
     rows = []
-    with io.hdf5_atomic(path, "packing_series", io.provenance("cfg", 3)) as f:
-        for key, value in {"d": d, "N": n, "seed": 3, "convention": "paper", "P_start": 1e-2,
-                           "n_per_decade": 10, "complete": True}.items():
+    with io.hdf5_atomic(path, PACKINGS_KIND, io.provenance("cfg", 3)) as f:
+        for key, value in {
+            "d": d,
+            "N": n,
+            "seed": 3,
+            "convention": "paper",
+            "P_start": 1e-2,
+            "n_per_decade": 10,
+            "complete": True,
+        }.items():
             f.attrs[key] = value
         steps = f.create_group("steps")
         for k in lad.ks:
             pos, diam, L = lad.packing(k)
-            g = steps.create_group(f"k{k:+05d}")
+            g = steps.create_group(step_name(k))
             g.create_dataset("positions", data=pos)
             g.create_dataset("positions_lo", data=np.zeros_like(pos))
             g.create_dataset("diameters", data=diam)
@@ -223,16 +241,28 @@ def write_packing_series(path, lad, d, n):
         f.create_dataset("table", data=pd.DataFrame(rows).to_records(index=False))
 
 
-def test_cli_localpressure_end_to_end(goodrich_dir, tmp_path):
-    pytest.importorskip("jamming.packings.ladder")
+def test_cli_localpressure_end_to_end(goodrich, tmp_path):
     from jamming.cli import main
 
-    lad = Ladder(goodrich_dir / FILES[2], [-1, 0, 1])
+    lad = Ladder(goodrich, FILES[2], [-1, 0, 1])
     src = tmp_path / "seed3.h5"
-    write_packing_series(src, lad, 3, 128)
+    write_packings_series(src, lad, 3, 128)
     out = tmp_path / "lp" / "seed3.h5"
-    rc = main(["localpressure", "--input", str(src), "--output", str(out), "--m", "12",
-               "--n-clusters", "40", "--config-hash", "cfg"])
+    rc = main(
+        [
+            "localpressure",
+            "--input",
+            str(src),
+            "--output",
+            str(out),
+            "--m",
+            "12",
+            "--n-clusters",
+            "40",
+            "--config-hash",
+            "cfg",
+        ]
+    )
     assert rc == 0
     lp = load_samples(out)
     with h5py.File(out) as f:
@@ -242,5 +272,33 @@ def test_cli_localpressure_end_to_end(goodrich_dir, tmp_path):
     assert lp.kappa == pytest.approx(packing_fraction(lad.packing(0)[1], lad.packing(0)[2], 3))
     assert set(lp.table["delta_z"]) == {5}
     assert main(["localpressure", "--input", str(src), "--output", str(out), "--m", "0"]) == 2
-    assert main(["localpressure", "--input", str(tmp_path / "missing.h5"),
-                 "--output", str(out)]) == 2
+    assert (
+        main(["localpressure", "--input", str(tmp_path / "missing.h5"), "--output", str(out)]) == 2
+    )
+
+
+def test_defaults_come_from_the_schema(goodrich):
+    """The command line and sample_series take their defaults from the scene schema."""
+    import argparse
+
+    from jamming.commands import localpressure as command
+    from jamming.config import default
+
+    parser = argparse.ArgumentParser()
+    command.register(parser.add_subparsers())
+    args = parser.parse_args(["localpressure", "--input", "a.h5", "--output", "b.h5"])
+    assert args.m == default("localpressure.m")
+    assert args.n_clusters == default("localpressure.n_clusters")
+    assert args.reference_k == default("localpressure.reference_k")
+    lad = Ladder(goodrich, FILES[3], [-1, 0, 1])
+    steps = [(k, lad.P(k)) for k in lad.ks]
+    implicit = sample_series(steps, lad.packing, m=5, n_clusters=20, seed=1)
+    explicit = sample_series(
+        steps,
+        lad.packing,
+        m=5,
+        n_clusters=20,
+        seed=1,
+        reference_k=default("localpressure.reference_k"),
+    )
+    assert implicit.attrs == explicit.attrs

@@ -5,8 +5,14 @@ import numpy as np
 import pytest
 
 from jamming.packings.contacts import count_contacts
-from jamming.packings.minimize import MinimizationError, MinimizeOptions, fire, minimize, residual
-from jamming.packings.potential import energy_and_forces, energy_and_pressure, hessian, mean_particle_volume
+from jamming.packings.fire import fire
+from jamming.packings.minimize import MinimizationError, MinimizeOptions, minimize, residual
+from jamming.packings.potential import (
+    energy_and_forces,
+    energy_and_pressure,
+    hessian,
+    mean_particle_volume,
+)
 
 
 def random_start(d, n, phi, seed=0):
@@ -86,20 +92,24 @@ def test_same_input_gives_bitwise_same_output():
     x, diam, box = random_start(2, 64, 0.88, seed=5)
     a = minimize(x, diam, box)
     b = minimize(x.copy(), diam.copy(), box)
-    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.positions_lo, b.positions_lo)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(
+        a.positions_lo, b.positions_lo
+    )
 
 
 def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
     """Above LU_MAX_DOFS the Newton system is solved by block-Jacobi CG (d = 5,
     N = 4096 would need > 1.5 GB of LU fill): same minimum, same residual target."""
-    import jamming.packings.minimize as m
+    import jamming.packings.newton as newton
 
     x, diam, box = random_start(3, 64, 0.68, seed=6)
     lu = minimize(x, diam, box)
-    monkeypatch.setattr(m, "LU_MAX_DOFS", 10)
+    monkeypatch.setattr(newton, "LU_MAX_DOFS", 10)
     cg = minimize(x, diam, box)
     assert cg.residual <= 1e-10
-    np.testing.assert_allclose(cg.positions + cg.positions_lo, lu.positions + lu.positions_lo, atol=1e-9)
+    np.testing.assert_allclose(
+        cg.positions + cg.positions_lo, lu.positions + lu.positions_lo, atol=1e-9
+    )
 
 
 def test_kernels_per_dimension_have_names_of_their_own():
@@ -107,9 +117,8 @@ def test_kernels_per_dimension_have_names_of_their_own():
     cached kernel could link against another dimension's (FIRE went astray after a
     run in another d)."""
     from jamming.packings import potential
-    from jamming.packings.minimize import FIRE_KERNELS
+    from jamming.packings.fire import FIRE_KERNELS
 
     names = [k.py_func.__qualname__ for k in FIRE_KERNELS.values()]
     names += [getattr(potential, f"_table_forces_{d}").py_func.__qualname__ for d in range(2, 9)]
     assert len(set(names)) == len(names) == 14
-

@@ -2,22 +2,29 @@
 finite differences, invariances; Verlet lists: cell list against brute force; the
 minimiser's pair-table kernel against the NumPy reference."""
 
-from pathlib import Path
-
 import h5py
 import numpy as np
 import pytest
+from conftest import GOODRICH_FILES
 
-from jamming.io import load_goodrich
 from jamming.packings.neighbors import (
-    _brute_force_pairs, _cell_pairs, build_pairs, cells_per_side, pair_table, two_largest_displacements_sq, verlet_pairs,
+    _brute_force_pairs,
+    _cell_pairs,
+    build_pairs,
+    cells_per_side,
+    pair_table,
+    two_largest_displacements_sq,
+    verlet_pairs,
 )
 from jamming.packings.potential import (
-    energy_and_forces, energy_and_pressure, harmonic_forces, hessian, mean_particle_volume, packing_fraction,
+    energy_and_forces,
+    energy_and_pressure,
+    harmonic_forces,
+    hessian,
+    mean_particle_volume,
+    packing_fraction,
     table_forces,
 )
-
-FIXTURES = Path(__file__).resolve().parents[1] / "data" / "goodrich_packings"
 
 
 def reference(positions, diameters, box_length, convention="paper"):
@@ -47,30 +54,29 @@ def random_packing(d, n, phi, seed=0):
     return rng.uniform(0, box, (n, d)), diam, box
 
 
-def goodrich_cases():
-    for path in sorted(FIXTURES.glob("*.nc")):
-        with h5py.File(path) as f:
-            count = f["Energy"].shape[0]
-        for i in range(count):
-            yield path.name, i
+def goodrich_count(folder, name) -> int:
+    with h5py.File(folder / name) as f:
+        return f["Energy"].shape[0]
 
 
-@pytest.mark.parametrize("name,i", list(goodrich_cases()))
-def test_goodrich_energy_and_pressure(name, i):
-    packing = load_goodrich(FIXTURES / name, i)  # refuses a non-cubic box
-    positions, diameters, box_length = packing.positions, packing.diameters, packing.box_length
-    d = positions.shape[1]
-    energy, p = energy_and_pressure(positions, diameters, box_length, convention="ohern")
-    assert energy == pytest.approx(packing.energy_ohern, rel=1e-12, abs=0)
-    assert p == pytest.approx(packing.pressure_ohern, rel=1e-12, abs=0)
-    # the paper's P is 2 Vp p_ohern, and its energy has no factor 1/2
-    energy_p, P = energy_and_pressure(positions, diameters, box_length)
-    assert energy_p == pytest.approx(2 * energy, rel=1e-14)
-    assert P == pytest.approx(2 * mean_particle_volume(diameters, d) * p, rel=1e-14)
+@pytest.mark.parametrize("name", GOODRICH_FILES)
+def test_goodrich_energy_and_pressure(name, goodrich, goodrich_dir):
+    for i in range(goodrich_count(goodrich_dir, name)):
+        packing = goodrich(name, i)  # refuses a non-cubic box
+        positions, diameters, box_length = packing.positions, packing.diameters, packing.box_length
+        d = positions.shape[1]
+        energy, p = energy_and_pressure(positions, diameters, box_length, convention="ohern")
+        assert energy == pytest.approx(packing.energy_ohern, rel=1e-12, abs=0)
+        assert p == pytest.approx(packing.pressure_ohern, rel=1e-12, abs=0)
+        # the paper's P is 2 Vp p_ohern, and its energy has no factor 1/2
+        energy_p, P = energy_and_pressure(positions, diameters, box_length)
+        assert energy_p == pytest.approx(2 * energy, rel=1e-14)
+        assert P == pytest.approx(2 * mean_particle_volume(diameters, d) * p, rel=1e-14)
 
 
-def test_goodrich_fixture_count():
-    assert len(list(goodrich_cases())) == 40
+def test_goodrich_fixture_count(goodrich_dir):
+    assert sorted(p.name for p in goodrich_dir.glob("*.nc")) == sorted(GOODRICH_FILES)
+    assert sum(goodrich_count(goodrich_dir, name) for name in GOODRICH_FILES) == 40
 
 
 @pytest.mark.parametrize("d,n,phi", [(2, 40, 0.9), (3, 60, 0.7), (5, 200, 0.4), (8, 1000, 0.05)])
@@ -132,8 +138,12 @@ def test_hessian_matches_force_differences(d, n, phi):
         xp, xm = x.copy(), x.copy()
         xp[i, a] += h
         xm[i, a] -= h
-        column = -(energy_and_forces(xp, diam, box)[1] - energy_and_forces(xm, diam, box)[1]).ravel() / (2 * h)
-        np.testing.assert_allclose(H[:, i * d + a], column, rtol=0, atol=1e-6 * np.abs(column).max())
+        column = -(
+            energy_and_forces(xp, diam, box)[1] - energy_and_forces(xm, diam, box)[1]
+        ).ravel() / (2 * h)
+        np.testing.assert_allclose(
+            H[:, i * d + a], column, rtol=0, atol=1e-6 * np.abs(column).max()
+        )
     assert np.allclose(hessian(x, diam, box, "ohern").toarray(), 0.5 * H)
 
 
@@ -177,7 +187,9 @@ def test_verlet_list_in_d5_small_box_contains_every_contact():
     assert np.all(pairs[:, 0] < pairs[:, 1])
 
 
-@pytest.mark.parametrize("d,n,phi", [(2, 300, 0.86), (3, 400, 0.66), (4, 300, 0.5), (5, 800, 0.34), (6, 1000, 0.06)])
+@pytest.mark.parametrize(
+    "d,n,phi", [(2, 300, 0.86), (3, 400, 0.66), (4, 300, 0.5), (5, 800, 0.34), (6, 1000, 0.06)]
+)
 def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     """The minimiser's kernel (pair table: fixed image per pair, built once) against the
     all-pairs NumPy reference, on positions moved by up to skin/2 after the build (some
@@ -197,7 +209,9 @@ def test_table_forces_match_numpy_reference_after_moves(d, n, phi):
     forces = np.empty_like(x)
     energy, fsum, n_c, fmax_sq, ff, power, vv = table_forces(moved, *table, forces, v, 0.0)
     assert energy == pytest.approx(e_ref, rel=1e-12)
-    _, _, fsum_ref, n_ref = harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))
+    _, _, fsum_ref, n_ref = harmonic_forces(
+        moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x)
+    )
     assert fsum == pytest.approx(fsum_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
     # the sums FIRE takes from the same pass
@@ -226,7 +240,7 @@ def test_pair_table_rows_images_and_order():
         js = partner[lo:hi].astype(np.int64)
         # the same partners as the list, nearest (in r / s) first
         np.testing.assert_array_equal(np.sort(js), pairs[pairs[:, 0] == i, 1])
-        sep = x[js] - x[i] + shift[lo * d:hi * d].reshape(-1, d)
+        sep = x[js] - x[i] + shift[lo * d : hi * d].reshape(-1, d)
         minimum = x[js] - x[i]
         minimum -= box * np.round(minimum / box)
         np.testing.assert_allclose(sep, minimum, atol=1e-12)
@@ -249,7 +263,9 @@ def test_table_forces_with_minimum_image_in_a_narrow_box():
     forces = np.empty_like(x)
     energy, fsum, *_ = table_forces(moved, *table, forces, np.empty((0, 5)), box)
     assert energy == pytest.approx(e_ref, rel=1e-12)
-    _, _, fsum_ref, _ = harmonic_forces(moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x))
+    _, _, fsum_ref, _ = harmonic_forces(
+        moved, diam, box, build_pairs(moved, diam, box, 0.0), np.empty_like(x)
+    )
     assert fsum == pytest.approx(fsum_ref, rel=1e-12)
     np.testing.assert_allclose(forces, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
 

@@ -12,89 +12,26 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import quad
-from scipy.stats import norm
 
 from jamming.forcevolume import rare_event as re_mod
+from jamming.forcevolume import rare_event_kernels as kernels
 from jamming.forcevolume.rare_event import RareEventResult, log_cone_probability
+from jamming.testsystems import (
+    direct_sum,
+    equicorrelated,
+    equicorrelated_log_p,
+    orthant,
+    polygon_cone,
+    weyl_a,
+)
 
 # ------------------------------------------------------------------ closed-form cones
-
-
-def orthant(k):
-    return np.eye(k)
-
-
-def gram_rows(G):
-    """Unit rows with Gram matrix G (G positive definite, unit diagonal)."""
-    return np.linalg.cholesky(G)
-
-
-def equicorrelated(k, rho):
-    G = np.full((k, k), rho)
-    np.fill_diagonal(G, 1.0)
-    return gram_rows(G)
-
-
-def equicorrelated_log_p(k, rho):
-    # Prob(all X_i >= 0), X equicorrelated: P = int phi(t) Phi(t sqrt(rho/(1-rho)))^k dt
-    s = math.sqrt(rho / (1.0 - rho))
-    val, _ = quad(
-        lambda t: math.exp(norm.logpdf(t) + k * norm.logcdf(t * s)),
-        -np.inf,
-        np.inf,
-        epsabs=0.0,
-        epsrel=1e-12,
-        limit=200,
-    )
-    return math.log(val)
-
-
-def weyl_a(m):
-    """Facet normals of the Weyl chamber A_m (x_1 >= ... >= x_(m+1) on the sum-zero plane)."""
-    G = np.eye(m) - 0.5 * (np.eye(m, k=1) + np.eye(m, k=-1))
-    return gram_rows(G)
+# (jamming.testsystems.cones: each returns (rows, log P))
 
 
 def random_rotation(k, rng):
     q, r = np.linalg.qr(rng.standard_normal((k, k)))
     return q * np.sign(np.diag(r))
-
-
-def polygon_cone(n_sides, half_angle):
-    """3-D cone over a regular spherical polygon around e3; returns (rows, log P)."""
-    phis = 2.0 * math.pi * np.arange(n_sides) / n_sides
-    rays = np.column_stack(
-        [
-            math.sin(half_angle) * np.cos(phis),
-            math.sin(half_angle) * np.sin(phis),
-            np.full(n_sides, math.cos(half_angle)),
-        ]
-    )
-    e3 = np.array([0.0, 0.0, 1.0])
-    rows, omega = [], 0.0
-    for j in range(n_sides):
-        r1, r2 = rays[j], rays[(j + 1) % n_sides]
-        nrm = np.cross(r1, r2)
-        if nrm @ e3 < 0:
-            nrm = -nrm
-        rows.append(nrm / np.linalg.norm(nrm))
-        # Van Oosterom-Strackee solid angle of the triangle (e3, r1, r2)
-        det = abs(np.linalg.det(np.column_stack([e3, r1, r2])))
-        omega += 2.0 * math.atan2(det, 1.0 + e3 @ r1 + r1 @ r2 + r2 @ e3)
-    return np.array(rows), math.log(omega / (4.0 * math.pi))
-
-
-def direct_sum(*blocks):
-    m = sum(b.shape[0] for b in blocks)
-    k = sum(b.shape[1] for b in blocks)
-    out = np.zeros((m, k))
-    i = j = 0
-    for b in blocks:
-        out[i : i + b.shape[0], j : j + b.shape[1]] = b
-        i += b.shape[0]
-        j += b.shape[1]
-    return out
 
 
 def with_redundant_rows(A, n_extra, rng):
@@ -110,20 +47,20 @@ def check_estimate(res, truth, floor=0.05, max_se=None):
     __tracebackhide__ = True
     assert isinstance(res, RareEventResult)
     assert res.converged, res.diagnostics.get("warning")
-    assert np.isfinite(res.log_p) and np.isfinite(res.log_p_stderr) and res.log_p_stderr > 0
+    assert np.isfinite(res.log_p) and np.isfinite(res.log_stderr) and res.log_stderr > 0
     err = abs(res.log_p - truth)
-    assert (
-        err <= 4.0 * res.log_p_stderr + floor
-    ), f"log_p {res.log_p:.4f} vs truth {truth:.4f}: error {err:.3f} > 4 x SE {res.log_p_stderr:.3f} + {floor}"
+    assert err <= 4.0 * res.log_stderr + floor, (
+        f"log_p {res.log_p:.4f} vs truth {truth:.4f}: error {err:.3f} > 4 x SE {res.log_stderr:.3f} + {floor}"
+    )
     if max_se is not None:
-        assert res.log_p_stderr <= max_se, f"stated SE {res.log_p_stderr:.3f} > {max_se}"
+        assert res.log_stderr <= max_se, f"stated SE {res.log_stderr:.3f} > {max_se}"
 
 
 # ------------------------------------------------------------------------ closed forms
 
 
 @pytest.mark.parametrize(
-    "name, A, truth",
+    "name, cone, truth",
     [
         ("orthant10", orthant(10), -10 * math.log(2)),
         ("equicorr_half_10", equicorrelated(10, 0.5), -math.log(11)),
@@ -131,26 +68,39 @@ def check_estimate(res, truth, floor=0.05, max_se=None):
         ("equicorr_0.1_20", equicorrelated(20, 0.1), equicorrelated_log_p(20, 0.1)),
     ],
 )
-def test_small_closed_forms(name, A, truth):
+def test_small_closed_forms(name, cone, truth):
+    A, log_p = cone
+    assert log_p == pytest.approx(truth, abs=1e-12)
     res = log_cone_probability(A, 11, n_particles=400, n_runs=4)
     check_estimate(res, truth, max_se=0.2)
 
 
 def test_log_p_is_log_mean_of_runs_and_fields():
-    res = log_cone_probability(orthant(6), 3, n_particles=200, n_runs=5)
+    res = log_cone_probability(orthant(6)[0], 3, n_particles=200, n_runs=5)
     runs = res.run_log_p
     assert runs.shape == (5,) and res.n_levels.shape == (5,)
     assert res.log_p == pytest.approx(math.log(np.mean(np.exp(runs))), abs=1e-12)
     rel = np.exp(runs - res.log_p)
     spread = np.std(rel, ddof=1) / math.sqrt(5)
     assert res.diagnostics["stderr_spread"] == pytest.approx(spread, rel=1e-12)
-    assert res.log_p_stderr == max(spread, res.diagnostics["stderr_weights"])
+    assert res.log_stderr == max(spread, res.diagnostics["stderr_weights"])
     assert res.seconds > 0 and res.diagnostics["method"] == "ep-smc"
     assert len(res.diagnostics["runs"]) == 5
 
 
+def test_result_is_an_estimate_of_p():
+    from jamming.estimate import Estimate
+
+    res = log_cone_probability(orthant(6)[0], 3, n_particles=200, n_runs=3)
+    assert isinstance(res, Estimate)
+    assert res.value == pytest.approx(math.exp(res.log_p), rel=1e-12)
+    assert res.stderr == pytest.approx(res.value * res.log_stderr, rel=1e-12)
+    empty = log_cone_probability(np.array([[1.0], [-1.0]]), 0, n_particles=16, n_runs=2)
+    assert empty.value == 0.0 and empty.stderr == 0.0
+
+
 def test_same_seed_same_answer_and_generator_accepted():
-    A = weyl_a(6)
+    A = weyl_a(6)[0]
     r1 = log_cone_probability(A, 42, n_particles=200, n_runs=2)
     r2 = log_cone_probability(A, np.random.default_rng(42), n_particles=200, n_runs=2)
     r3 = log_cone_probability(A, 43, n_particles=200, n_runs=2)
@@ -160,7 +110,7 @@ def test_same_seed_same_answer_and_generator_accepted():
 
 def test_rotation_and_row_order_do_not_matter():
     rng = np.random.default_rng(0)
-    A = equicorrelated(8, 0.5)
+    A = equicorrelated(8, 0.5)[0]
     B = (A @ random_rotation(8, rng))[rng.permutation(8)]
     truth = -math.log(9)
     check_estimate(log_cone_probability(B, 5, n_particles=400, n_runs=4), truth, max_se=0.2)
@@ -169,22 +119,22 @@ def test_rotation_and_row_order_do_not_matter():
 def test_k1_exact():
     half = log_cone_probability(np.array([[1.0], [1.0]]), 0, n_particles=16, n_runs=2)
     assert half.converged and half.log_p == pytest.approx(-math.log(2), abs=1e-12)
-    assert half.log_p_stderr == 0.0
+    assert half.log_stderr == 0.0
     empty = log_cone_probability(np.array([[1.0], [-1.0]]), 0, n_particles=16, n_runs=2)
     assert empty.log_p == -math.inf and empty.diagnostics["empty_interior"]
 
 
 def test_duplicated_rows_and_fewer_rows_than_dimensions():
-    dup = log_cone_probability(np.repeat(orthant(8), 5, axis=0), 0, n_particles=400, n_runs=4)
+    dup = log_cone_probability(np.repeat(orthant(8)[0], 5, axis=0), 0, n_particles=400, n_runs=4)
     check_estimate(dup, -8 * math.log(2), max_se=0.2)
     # m < k: a wedge, not pointed; P = 2^-3 all the same
-    wedge = log_cone_probability(orthant(10)[:3], 0, n_particles=400, n_runs=4)
+    wedge = log_cone_probability(orthant(10)[0][:3], 0, n_particles=400, n_runs=4)
     check_estimate(wedge, -3 * math.log(2), max_se=0.2)
 
 
 def test_orthant_with_redundant_rows():
     rng = np.random.default_rng(1)
-    A = with_redundant_rows(orthant(10), 500, rng) @ random_rotation(10, rng)
+    A = with_redundant_rows(orthant(10)[0], 500, rng) @ random_rotation(10, rng)
     res = log_cone_probability(A, 2, n_particles=400, n_runs=4)
     check_estimate(res, -10 * math.log(2), max_se=0.2)
 
@@ -193,7 +143,8 @@ def test_rotated_direct_sum_non_simplicial():
     # 8-gon cone (non-simplicial, 8 facets in R^3) (+) equicorrelated(6, 1/2), rotated
     rng = np.random.default_rng(2)
     poly, log_p1 = polygon_cone(8, 0.3)
-    A = direct_sum(poly, equicorrelated(6, 0.5)) @ random_rotation(9, rng)
+    poly = poly / np.linalg.norm(poly, axis=1)[:, None]
+    A = direct_sum(poly, equicorrelated(6, 0.5)[0]) @ random_rotation(9, rng)
     truth = log_p1 - math.log(7)
     res = log_cone_probability(A, 4, n_particles=400, n_runs=4)
     check_estimate(res, truth, max_se=0.2)
@@ -203,25 +154,27 @@ def test_rotated_direct_sum_non_simplicial():
 def test_orthant50_unbiased_self_covariance_regression():
     """Adaptive moves that use the moved particles' own covariance give +4 nats here."""
     truth = -50 * math.log(2)
-    res = log_cone_probability(orthant(50), 7, n_particles=300, n_runs=6, max_moves=30)
+    res = log_cone_probability(orthant(50)[0], 7, n_particles=300, n_runs=6, max_moves=30)
     assert res.converged
-    assert abs(res.log_p - truth) < 3.0 * res.log_p_stderr + 0.03, (
+    assert abs(res.log_p - truth) < 3.0 * res.log_stderr + 0.03, (
         res.log_p - truth,
-        res.log_p_stderr,
+        res.log_stderr,
     )
-    assert res.log_p_stderr < 0.2
+    assert res.log_stderr < 0.2
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "name, A, truth",
+    "name, cone, truth",
     [
         ("equicorr_half_100", equicorrelated(100, 0.5), -math.log(101)),
         ("equicorr_0.1_50", equicorrelated(50, 0.1), equicorrelated_log_p(50, 0.1)),
         ("weyl_A20", weyl_a(20), -math.lgamma(22)),
     ],
 )
-def test_large_closed_forms(name, A, truth):
+def test_large_closed_forms(name, cone, truth):
+    A, log_p = cone
+    assert log_p == pytest.approx(truth, abs=1e-12)
     res = log_cone_probability(A, 13, n_particles=500, n_runs=4)
     check_estimate(res, truth, max_se=0.3)
 
@@ -231,8 +184,8 @@ def test_radial_moves_are_needed():
     """Guard for the scale moves: without them the estimate lags far below the truth."""
     truth = -50 * math.log(2)
     kw = dict(n_particles=300, n_runs=4, n_moves=3, max_moves=3)
-    off = log_cone_probability(orthant(50), 7, radial=False, **kw)
-    on = log_cone_probability(orthant(50), 7, **kw)
+    off = log_cone_probability(orthant(50)[0], 7, radial=False, **kw)
+    on = log_cone_probability(orthant(50)[0], 7, **kw)
     assert off.log_p - truth < -0.7
     assert abs(on.log_p - truth) < abs(off.log_p - truth) / 2
 
@@ -242,7 +195,7 @@ def test_radial_moves_are_needed():
 
 def test_empty_cone_reported():
     rng = np.random.default_rng(3)
-    A = orthant(5)
+    A = orthant(5)[0]
     A = np.vstack([A, -A[2]]) @ random_rotation(5, rng)
     res = log_cone_probability(A, 0, n_particles=100, n_runs=2)
     assert res.log_p == -math.inf
@@ -252,7 +205,7 @@ def test_empty_cone_reported():
 
 
 def test_level_cap_reports_not_converged():
-    res = log_cone_probability(weyl_a(30), 0, n_particles=100, n_runs=2, max_levels=2)
+    res = log_cone_probability(weyl_a(30)[0], 0, n_particles=100, n_runs=2, max_levels=2)
     assert res.converged is False
     assert "partial" in res.diagnostics["warning"]
     assert np.all(res.n_levels <= 2)
@@ -267,11 +220,11 @@ def test_thin_weyl_a50_and_adaptive_sweeps():
     and agree with each other (a small, wrong error bar).  The adaptive number of sweeps
     (until the log-weight statistic decorrelates) removes that."""
     truth = -math.lgamma(52)
-    lag = log_cone_probability(weyl_a(50), 3, n_particles=300, n_runs=4, n_moves=2, max_moves=2)
-    ok = log_cone_probability(weyl_a(50), 3, n_particles=300, n_runs=4)
+    lag = log_cone_probability(weyl_a(50)[0], 3, n_particles=300, n_runs=4, n_moves=2, max_moves=2)
+    ok = log_cone_probability(weyl_a(50)[0], 3, n_particles=300, n_runs=4)
     assert lag.log_p - truth < -1.0
     assert ok.converged
-    assert abs(ok.log_p - truth) <= 4.0 * ok.log_p_stderr + 0.1, (ok.log_p - truth, ok.log_p_stderr)
+    assert abs(ok.log_p - truth) <= 4.0 * ok.log_stderr + 0.1, (ok.log_p - truth, ok.log_stderr)
     sweeps = [s for r in ok.diagnostics["runs"] for s in r["sweeps_per_step"]]
     assert min(sweeps) >= 5 and max(sweeps) <= 50 and max(sweeps) > 5
 
@@ -331,7 +284,7 @@ def _ref_radial(k, qq, gg, lo, hi, rs):
 
 
 def _ref_sweep(w, X, NU, beta, cq, seed):
-    """NumPy reference of _ess_sweep, written from the maths in z-coordinates."""
+    """NumPy reference of rare_event_kernels.ess_sweep, written from the maths in z-coordinates."""
     rs = np.random.RandomState(seed)  # numba's np.random is the same Mersenne Twister
     X = X.copy()
     A_l, b0, H, g, mt = w.B, w.b0, w.H, w.gvec, w.mt
@@ -353,7 +306,7 @@ def _ref_sweep(w, X, NU, beta, cq, seed):
             lo = -2 * math.pi * rs.random_sample()
             hi = lo + 2 * math.pi
 
-        def ell(t):
+        def ell(t, x=x, nu=nu):
             y = x * math.cos(t) + nu * math.sin(t)
             return -0.5 * beta * (y @ H @ y - y @ y) - beta * (g @ y)
 
@@ -384,9 +337,9 @@ def _ref_sweep(w, X, NU, beta, cq, seed):
 @pytest.mark.parametrize("beta, c", [(0.0, 0.5), (0.4, 0.5), (1.0, 1.0)])
 def test_kernel_matches_numpy_reference(beta, c):
     rng = np.random.default_rng(9)
-    A = with_redundant_rows(weyl_a(5), 10, rng)
-    mu, sigma, _ = re_mod._ep_fit(A)
-    w = re_mod._Whitened(A, mu, sigma)
+    A = with_redundant_rows(weyl_a(5)[0], 10, rng)
+    mu, sigma, _ = re_mod.ep_fit(A)
+    w = re_mod.Whitened(A, mu, sigma)
     s = 1.0 / ((1.0 - beta) / c + beta)
     # feasible start points: the EP mean plus small whitened offsets
     X = 0.2 * rng.standard_normal((6, 5))
@@ -396,7 +349,7 @@ def test_kernel_matches_numpy_reference(beta, c):
     Xn = np.ascontiguousarray(X.copy())
     BX, HX = np.ascontiguousarray(Xn @ w.Bt), np.ascontiguousarray(Xn @ w.H)
     BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-    re_mod._ess_sweep(
+    kernels.ess_sweep(
         Xn,
         BX,
         HX,
@@ -424,9 +377,9 @@ def test_kernel_matches_numpy_reference(beta, c):
 def test_kernel_leaves_half_normal_invariant():
     """Exact draws of N(0, I) on the orthant stay exact under 20 sweeps (beta = 1)."""
     k, n = 4, 20000
-    A = orthant(k)
-    mu, sigma, _ = re_mod._ep_fit(A)
-    w = re_mod._Whitened(A, mu, sigma)
+    A = orthant(k)[0]
+    mu, sigma, _ = re_mod.ep_fit(A)
+    w = re_mod.Whitened(A, mu, sigma)
     rng = np.random.default_rng(4)
     Z = np.abs(rng.standard_normal((n, k)))
     X = np.ascontiguousarray(np.linalg.solve(w.L, (Z - mu).T).T)
@@ -434,7 +387,7 @@ def test_kernel_leaves_half_normal_invariant():
     for sweep in range(20):
         NU = rng.standard_normal(X.shape)
         BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-        re_mod._ess_sweep(
+        kernels.ess_sweep(
             X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, 7
         )
     Z = X @ w.L.T + mu
@@ -452,7 +405,7 @@ def test_kernel_leaves_half_normal_invariant():
 def test_bad_gaussian_fit_still_gives_the_right_answer(monkeypatch, bad):
     """The EP fit only sets the cost: a start centred outside the cone (or a failed fit)
     is repaired and the estimate stays correct."""
-    true_fit = re_mod._ep_fit
+    true_fit = re_mod.ep_fit
 
     def broken(A, **kw):
         mu, sigma, info = true_fit(A, **kw)
@@ -460,8 +413,8 @@ def test_bad_gaussian_fit_still_gives_the_right_answer(monkeypatch, bad):
             return -mu, sigma, info
         return np.full_like(mu, np.nan), sigma, info
 
-    monkeypatch.setattr(re_mod, "_ep_fit", broken)
-    res = log_cone_probability(equicorrelated(6, 0.5), 8, n_particles=400, n_runs=4)
+    monkeypatch.setattr(re_mod, "ep_fit", broken)
+    res = log_cone_probability(equicorrelated(6, 0.5)[0], 8, n_particles=400, n_runs=4)
     check_estimate(res, -math.log(7), max_se=0.2)
     key = "ep_mean_shifted_by" if bad == "outside" else "ep_failed"
     assert key in res.diagnostics

@@ -1,9 +1,10 @@
-"""Rigidity matrix, counting and states of self stress (jamming.rigidity).
+"""Rigidity matrix, counting and states of self stress of one packing (jamming.rigidity).
 
 Closed forms on hand-built frameworks (triangle, triangle with a centre disc, hypercubic
-lattices with PBC, fcc), invariance under relabelling, the checks of SCIENCE.md section 3
-on Goodrich's jammed packings (an independent source), dense SVD against the sparse
-route, the rigidity_series file round trip and resume, and the failure modes.
+lattices with PBC, fcc), the rattler rule and delta z = 2 Delta Z / N, invariance under
+relabelling, the checks of docs/science.md section 3 on Goodrich's jammed packings (an
+independent source), dense SVD against the sparse route, and the failure modes. The
+series file, its resume and the command are in tests/test_rigidity_series.py.
 """
 
 from __future__ import annotations
@@ -12,26 +13,22 @@ import itertools
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
+from conftest import GOODRICH_FILES
 
-from jamming.io import load_goodrich
 from jamming import rigidity as rg
-from jamming.packings.contacts import count_contacts, find_contacts, shrink_to_delta_z
-from jamming.io import FileFormatError, hdf5_atomic, provenance
-
-GOODRICH_FILES = [
-    "2d_polyuniform_N64_Lp-1.0.nc",
-    "2d_polyuniform_N64_Lp-4.0.nc",
-    "3d_bi_N128_Lp-1.0.nc",
-    "3d_bi_N128_Lp-4.0.nc",
-]
+from jamming.packings.contacts import count_contacts, find_contacts, shrink_to_delta_z, stable_mask
 
 
-def goodrich(goodrich_dir, name, index):
-    """(positions, diameters, box_length) of one Goodrich packing (README of the fixtures)."""
-    packing = load_goodrich(goodrich_dir / name, index)
-    return packing.positions, packing.diameters, packing.box_length
+@pytest.fixture(scope="module")
+def packing(goodrich):
+    """``packing(name, i)``: (positions, diameters, box_length) of a reference packing."""
+
+    def load(name, index):
+        p = goodrich(name, index)
+        return p.positions, p.diameters, p.box_length
+
+    return load
 
 
 def dense_left_kernel(R):
@@ -120,7 +117,7 @@ def test_hypercubic_lattice_with_pbc_has_one_self_stress_per_lattice_line(d, n):
     assert result.rank == d * N - d * n ** (d - 1)
     assert "floppy" in result.flag and f"{d * n ** (d - 1) - d} floppy" in result.flag
     lines = {}
-    for q, (i, j) in enumerate(result.contacts):
+    for q, (i, _j) in enumerate(result.contacts):
         axis = int(np.argmax(np.abs(result.normals[q])))
         key = (axis, tuple(np.delete(positions[i], axis)))
         lines.setdefault(key, []).append(q)
@@ -166,13 +163,70 @@ def test_dilute_gas_is_flagged_not_jammed():
     assert "not jammed" in result.flag
 
 
+# --------------------------------------------------------------------------- rattlers and dz
+
+
+def test_rattler_rule_removes_a_particle_with_exactly_d_contacts():
+    # d = 2: K4 (every degree 3 = d + 1) is stable; particle 4 has exactly d = 2 contacts
+    # and goes; particle 5 has d + 1 = 3 and stays; particle 7 has 2 and goes, and then
+    # particle 6 (3 contacts, one of them with 7) has 2 and goes too (the rule is iterated).
+    k4 = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+    pairs = np.array(k4 + [(0, 4), (1, 4), (0, 5), (1, 5), (2, 5), (2, 6), (3, 6), (6, 7), (0, 7)])
+    stable = stable_mask(8, 2, pairs)
+    np.testing.assert_array_equal(stable, [True, True, True, True, False, True, False, False])
+    # d = 3: exactly 3 contacts is a rattler, 4 is not (K5 has degree 4 = d + 1).
+    k5 = [(i, j) for i in range(5) for j in range(i + 1, 5)]
+    stable = stable_mask(
+        7, 3, np.array(k5 + [(0, 5), (1, 5), (2, 5), (0, 6), (1, 6), (2, 6), (3, 6)])
+    )
+    np.testing.assert_array_equal(stable, [True] * 5 + [False, True])
+
+
+@pytest.mark.parametrize(
+    "corner, diameter, n_touching, is_stable",
+    [
+        ((0.5, 0.2), 0.2, 2, False),  # touches the two sites below it: exactly d contacts
+        ((0.3, 0.3), 0.7, 3, True),  # touches three sites of its cell: d + 1 contacts
+    ],
+)
+def test_count_contacts_drops_a_disc_with_exactly_d_contacts(
+    corner, diameter, n_touching, is_stable
+):
+    # A square lattice (4 contacts per site) with one extra disc inside a cell.
+    positions, diameters, box = hypercubic(5, 2)
+    positions = np.vstack([positions, corner])
+    diameters = np.append(diameters, diameter)
+    contacts, stable, count = count_contacts(positions, diameters, box)
+    assert (
+        np.sum(np.any(find_contacts(positions, diameters, box).pairs == 25, axis=1)) == n_touching
+    )
+    assert np.sum(np.any(contacts.pairs == 25, axis=1)) == (n_touching if is_stable else 0)
+    assert bool(stable[25]) is is_stable and stable[:25].all()
+    assert count.n_stable == 25 + is_stable
+    assert count.n_contacts == 2 * 25 + (n_touching if is_stable else 0)
+    result = rg.analyze(positions, diameters, box, basis=False)
+    assert result.n_stable == count.n_stable and result.delta_z == count.delta_z
+
+
+def test_dz_is_two_delta_z_over_all_particles_rattlers_included(packing):
+    # delta z = 2 Delta Z / N with N = every particle (the paper's definition), not N_stable.
+    positions, diameters, box = packing("3d_bi_N128_Lp-4.0.nc", 1)
+    result = rg.analyze(positions, diameters, box, basis=False)
+    _, stable, count = count_contacts(positions, diameters, box)
+    n = len(positions)
+    assert count.n_stable == result.n_stable < n  # this packing has rattlers
+    assert result.delta_z == count.delta_z > 0
+    assert result.dz == 2 * count.delta_z / n
+    assert result.dz != 2 * count.delta_z / count.n_stable
+
+
 # --------------------------------------------------------------------------- real packings
 
 
 @pytest.mark.parametrize("name", GOODRICH_FILES)
-def test_checks_hold_on_goodrich_packings(goodrich_dir, name):
+def test_checks_hold_on_goodrich_packings(packing, name):
     for index in range(10):
-        positions, diameters, box = goodrich(goodrich_dir, name, index)
+        positions, diameters, box = packing(name, index)
         result = rg.analyze(positions, diameters, box)
         kept, stable, count = count_contacts(positions, diameters, box)
         assert result.flag == "", (index, result.flag)
@@ -195,21 +249,22 @@ def test_checks_hold_on_goodrich_packings(goodrich_dir, name):
         assert result.sss_gap > 1e10
         # f* = (2/s)(1 - r/s), recomputed here from the contacts module.
         np.testing.assert_allclose(
-            result.forces, 2 / kept.contact_distances * (1 - kept.distances / kept.contact_distances)
+            result.forces,
+            2 / kept.contact_distances * (1 - kept.distances / kept.contact_distances),
         )
 
 
-def test_goodrich_delta_z_matches_the_file_pressure_order(goodrich_dir):
+def test_goodrich_delta_z_matches_the_file_pressure_order(packing):
     # Sanity of the data and of the counting: p = 1e-1 packings carry far more excess
     # contacts than p = 1e-4 ones (Delta Z ~ N sqrt(P)).
-    high = rg.analyze(*goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 0), basis=False)
-    low = rg.analyze(*goodrich(goodrich_dir, "3d_bi_N128_Lp-4.0.nc", 0), basis=False)
+    high = rg.analyze(*packing("3d_bi_N128_Lp-1.0.nc", 0), basis=False)
+    low = rg.analyze(*packing("3d_bi_N128_Lp-4.0.nc", 0), basis=False)
     assert high.sss is None and low.sss is None
     assert high.delta_z > 20 * low.delta_z > 0
 
 
-def test_span_is_invariant_under_relabelling_particles(goodrich_dir):
-    positions, diameters, box = goodrich(goodrich_dir, "3d_bi_N128_Lp-4.0.nc", 4)
+def test_span_is_invariant_under_relabelling_particles(packing):
+    positions, diameters, box = packing("3d_bi_N128_Lp-4.0.nc", 4)
     base = rg.analyze(positions, diameters, box, method="dense")
     perm = np.random.default_rng(11).permutation(len(positions))  # new index a <- old perm[a]
     moved = rg.analyze(positions[perm] + 0.37 * box, diameters[perm], box, method="sparse")
@@ -227,8 +282,8 @@ def test_span_is_invariant_under_relabelling_particles(goodrich_dir):
     "name, index",
     [("2d_polyuniform_N64_Lp-4.0.nc", 8), ("3d_bi_N128_Lp-1.0.nc", 0), ("3d_bi_N128_Lp-4.0.nc", 4)],
 )
-def test_sparse_matches_dense(goodrich_dir, name, index):
-    packing = goodrich(goodrich_dir, name, index)
+def test_sparse_matches_dense(packing, name, index):
+    packing = packing(name, index)
     dense = rg.analyze(*packing, method="dense", n_singular=4)
     sparse = rg.analyze(*packing, method="sparse", n_singular=4)
     assert sparse.method == "sparse" and dense.method == "dense"
@@ -240,8 +295,8 @@ def test_sparse_matches_dense(goodrich_dir, name, index):
     assert sparse.checks["kernel_margin_ratio"] < 1e-12
 
 
-def test_shrink_to_delta_z_hits_the_target_or_says_why(goodrich_dir):
-    positions, diameters, box = goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 2)
+def test_shrink_to_delta_z_hits_the_target_or_says_why(packing):
+    positions, diameters, box = packing("3d_bi_N128_Lp-1.0.nc", 2)
     full = count_contacts(positions, diameters, box)[2].delta_z
     for target in (full, 40, 6):
         small = shrink_to_delta_z(positions, diameters, box, target)
@@ -256,10 +311,10 @@ def test_shrink_to_delta_z_hits_the_target_or_says_why(goodrich_dir):
         shrink_to_delta_z(positions, diameters, box, 0, lowest=0.9999999)
 
 
-def test_sparse_matches_dense_on_a_pruned_near_isostatic_network(goodrich_dir):
+def test_sparse_matches_dense_on_a_pruned_near_isostatic_network(packing):
     # Drop the weakest contacts of a p = 1e-1 packing down to Delta Z = 6 (a jammed-like
     # network, not force balanced): the sparse basis must still be ker(R^T).
-    positions, diameters, box = goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 2)
+    positions, diameters, box = packing("3d_bi_N128_Lp-1.0.nc", 2)
     small = shrink_to_delta_z(positions, diameters, box, 6)
     dense = rg.analyze(positions, small, box, method="dense")
     sparse = rg.analyze(positions, small, box, method="sparse")
@@ -271,8 +326,8 @@ def test_sparse_matches_dense_on_a_pruned_near_isostatic_network(goodrich_dir):
     assert "out of balance" in sparse.flag and "not in span" in sparse.flag
 
 
-def test_max_basis_delta_z_skips_the_basis(goodrich_dir):
-    packing = goodrich(goodrich_dir, "3d_bi_N128_Lp-4.0.nc", 0)
+def test_max_basis_delta_z_skips_the_basis(packing):
+    packing = packing("3d_bi_N128_Lp-4.0.nc", 0)
     full = rg.analyze(*packing)
     capped = rg.analyze(*packing, max_basis_delta_z=full.delta_z - 1)
     assert capped.sss is None and np.isnan(capped.sss_gap)
@@ -280,11 +335,11 @@ def test_max_basis_delta_z_skips_the_basis(goodrich_dir):
     assert rg.analyze(*packing, max_basis_delta_z=full.delta_z).sss is not None
 
 
-def test_missed_contact_is_flagged(goodrich_dir):
+def test_missed_contact_is_flagged(packing):
     # A 2D isostatic packing (Delta Z = 0) has one SSS whose support is every contact.
     # Dropping one contact removes that SSS but no rigidity (rank unchanged, Delta Z = -1,
     # no pressure could be carried); dropping a second one opens a floppy mode.
-    positions, diameters, box = goodrich(goodrich_dir, "2d_polyuniform_N64_Lp-4.0.nc", 0)
+    positions, diameters, box = packing("2d_polyuniform_N64_Lp-4.0.nc", 0)
     result = rg.analyze(positions, diameters, box)
     assert result.delta_z == 0 and result.flag == ""
     degree = np.bincount(result.contacts.ravel(), minlength=len(positions))
@@ -295,8 +350,11 @@ def test_missed_contact_is_flagged(goodrich_dir):
             keep = np.ones(result.n_contacts, bool)
             keep[removable[:n_missed]] = False
             broken = rg.analyze_network(
-                result.contacts[keep], result.normals[keep], result.stable,
-                forces=result.forces[keep], method=method,
+                result.contacts[keep],
+                result.normals[keep],
+                result.stable,
+                forces=result.forces[keep],
+                method=method,
             )
             assert broken.delta_z == -n_missed
             assert broken.rank == result.rank - (n_missed - 1)
@@ -314,163 +372,3 @@ def test_bad_input_is_refused():
         rg.analyze(*hypercubic(4, 2), n_singular=0)
     with pytest.raises(ValueError, match="stable particles only"):
         rg.rigidity_matrix(np.array([[0, 1]]), np.array([[1.0, 0.0]]), np.array([True, False]))
-
-
-# --------------------------------------------------------------------------- series files
-
-
-class FakeSeries:
-    """The part of jamming.packings.ladder.PackingSeries that the rigidity stage uses (CONTRACTS.md)."""
-
-    def __init__(self, packings, P):
-        self._packings = packings
-        self.table = pd.DataFrame({"k": np.arange(len(packings)) - 1, "P": P})
-        self.attrs = {"d": 3, "N": 128, "seed": 0, "convention": "paper", "complete": True}
-
-    def packing(self, k):
-        return self._packings[int(k) + 1]
-
-
-def fake_series(goodrich_dir):
-    packs = [goodrich(goodrich_dir, "3d_bi_N128_Lp-4.0.nc", i) for i in (0, 4)]
-    packs.append(goodrich(goodrich_dir, "3d_bi_N128_Lp-1.0.nc", 0))
-    return FakeSeries(packs, [1e-4, 1.1e-4, 1e-1])
-
-
-def test_series_file_round_trip(goodrich_dir, tmp_path):
-    series = fake_series(goodrich_dir)
-    out = tmp_path / "rigidity" / "seed0.h5"
-    record = provenance("abc123", 0)
-    rg.analyze_series(series, out, record, sss_max_delta_z=10)
-    loaded = rg.load_rigidity(out)
-    assert list(loaded.table["k"]) == [-1, 0, 1]  # sorted by P
-    assert loaded.attrs["provenance_config_hash"] == "abc123" and loaded.attrs["d"] == 3
-    for k in (-1, 0, 1):
-        packing = series.packing(k)
-        direct = rg.analyze(*packing, max_basis_delta_z=10, seed=k & 0x7FFFFFFF)
-        step = loaded.step(k)
-        assert step["delta_z"] == direct.delta_z and step["rank"] == direct.rank
-        np.testing.assert_array_equal(step["stable"], direct.stable)
-        np.testing.assert_array_equal(step["contacts"], direct.contacts)
-        np.testing.assert_array_equal(step["forces"], direct.forces)
-        np.testing.assert_array_equal(step["singular_values"], direct.singular_values)
-        row = loaded.table[loaded.table["k"] == k].iloc[0]
-        assert row["delta_z"] == direct.delta_z and row["flag"] == "" and row["dz"] == direct.dz
-        if direct.delta_z <= 10:
-            np.testing.assert_array_equal(loaded.sss(k), direct.sss)
-            assert row["has_sss"] and row["sss_gap"] > 1e10
-        else:
-            assert loaded.sss(k) is None and step["sss"] is None and not row["has_sss"]
-    assert not out.with_name(out.name + ".partial").exists()
-
-
-def test_series_resumes_from_a_partial_file(goodrich_dir, tmp_path, monkeypatch):
-    series = fake_series(goodrich_dir)
-    out = tmp_path / "seed0.h5"
-    calls = []
-    real = rg.analyze
-
-    def failing(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt("killed")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(rg, "analyze", failing)
-    with pytest.raises(KeyboardInterrupt):
-        rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=10)
-    assert not out.exists() and out.with_name(out.name + ".partial").exists()
-    calls.clear()
-    monkeypatch.setattr(rg, "analyze", lambda *a, **kw: (calls.append(1), real(*a, **kw))[1])
-    rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=10)
-    assert len(calls) == 2  # the first step came from the partial file
-    assert len(rg.load_rigidity(out).table) == 3
-    # A partial file made with other settings is not reused.
-    with pytest.raises(KeyboardInterrupt):
-        calls.clear()
-        monkeypatch.setattr(rg, "analyze", failing)
-        rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=10)
-    calls.clear()
-    monkeypatch.setattr(rg, "analyze", lambda *a, **kw: (calls.append(1), real(*a, **kw))[1])
-    rg.analyze_series(series, out, provenance(None, 0), sss_max_delta_z=3)
-    assert len(calls) == 3
-    assert not rg.load_rigidity(out).table["has_sss"].iloc[-1]
-
-
-def test_loader_refuses_foreign_files(tmp_path):
-    path = tmp_path / "other.h5"
-    with hdf5_atomic(path, "packing_series", provenance(None, 0)) as f:
-        f.create_group("steps")
-    with pytest.raises(FileFormatError, match="rigidity_series"):
-        rg.load_rigidity(path)
-    with pytest.raises(FileFormatError, match="no such file"):
-        rg.load_rigidity(tmp_path / "missing.h5")
-
-
-# --------------------------------------------------------------------------- real ladder
-
-
-@pytest.fixture(scope="module")
-def ladder_file(tmp_path_factory):
-    ladder = pytest.importorskip("jamming.packings.ladder")
-    out = tmp_path_factory.mktemp("packings") / "seed0.h5"
-    settings = ladder.LadderSettings(d=3, N=32, seed=0, P_start=1e-2, P_max=3e-2, n_per_decade=5)
-    ladder.run_ladder(settings, out, log=lambda line: None)
-    return out
-
-
-def test_cli_on_a_short_real_ladder(ladder_file, tmp_path):
-    import subprocess
-    import sys
-
-    from jamming.packings.ladder import load_series
-
-    out = tmp_path / "rigidity.h5"
-    run = subprocess.run(
-        [sys.executable, "-m", "jamming.cli", "rigidity", str(ladder_file), str(out),
-         "--sss-max-delta-z", "6", "--config-hash", "cafe", "--seed", "0"],
-        capture_output=True, text=True, timeout=300,
-    )
-    assert run.returncode == 0, run.stderr
-    packings = load_series(ladder_file)
-    result = rg.load_rigidity(out)
-    assert result.attrs["provenance_config_hash"] == "cafe" and result.attrs["provenance_seed"] == "0"
-    assert result.attrs["sss_max_delta_z"] == 6 and result.attrs["N"] == 32
-    t, p = result.table, packings.table
-    assert list(t["k"]) == list(p["k"]) and len(t) >= 5
-    # The same contacts and rattlers as the ladder, and every check holds.
-    np.testing.assert_array_equal(t["delta_z"], p["delta_z"])
-    np.testing.assert_array_equal(t["n_stable"], p["n_stable"])
-    np.testing.assert_array_equal(t["n_contacts"], p["n_contacts"])
-    assert (t["flag"] == "").all(), list(t["flag"])
-    assert (t["rank"] == 3 * (t["n_stable"] - 1)).all()
-    # Extended-precision positions: |R^T f*|/|f*| at the ladder's residual (max net
-    # force / mean contact force <= 1e-10, so the 2-norm ratio stays below ~1e-9).
-    assert (t["force_balance"] < 1e-9).all()
-    np.testing.assert_array_equal(t["has_sss"], t["delta_z"] <= 6)
-    assert (t["span_error"][t["has_sss"]] < 1e-8).all()
-    assert t["span_error"][~t["has_sss"]].isna().all()
-    for k, dz in zip(t["k"], t["delta_z"]):
-        F = result.sss(k)
-        if dz <= 6:
-            assert F.shape == (result.step(k)["n_contacts"], dz + 1)
-        else:
-            assert F is None
-    bad = subprocess.run(
-        [sys.executable, "-m", "jamming.cli", "rigidity", str(ladder_file), str(tmp_path / "x.h5"),
-         "--sss-max-delta-z", "-1"],
-        capture_output=True, text=True, timeout=120,
-    )
-    assert bad.returncode == 2 and "sss-max-delta-z" in bad.stderr
-
-
-def test_extended_positions_give_the_forces_of_the_minimised_packing(ladder_file):
-    from jamming.packings.ladder import load_series
-
-    series = load_series(ladder_file)
-    k = int(series.table["k"].iloc[0])
-    plain = rg.analyze(*series.packing(k))
-    extended = rg.analyze(*series.packing_extended(k))
-    np.testing.assert_array_equal(plain.contacts, extended.contacts)
-    np.testing.assert_allclose(plain.forces, extended.forces, rtol=1e-8)
-    assert extended.checks["force_balance"] <= plain.checks["force_balance"] * 1.5

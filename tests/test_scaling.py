@@ -5,45 +5,23 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from jamming import io, scaling
 from jamming.scaling import FitOptions, SystemData
+from jamming.testsystems import SCALING_MODEL, ScalingModel, synthetic_system, write_synthetic_files
 
-B_TRUE, GAMMA_TRUE, C_TRUE, A_TRUE, OFFSET = 2.1, 0.03, 0.8, 70.0, -12.5
-H_F_TRUE = 1e-3
+B_TRUE, GAMMA_TRUE, C_TRUE = SCALING_MODEL.B, SCALING_MODEL.gamma, SCALING_MODEL.C
+A_TRUE, OFFSET, H_F_TRUE = SCALING_MODEL.A, SCALING_MODEL.offset, SCALING_MODEL.h_f
+
+
+def options(**overrides) -> FitOptions:
+    """The schema's fit options with some fields replaced."""
+    return FitOptions.from_config(**overrides)
 
 
 def pc_from(gamma, h_f, B, N):
-    return ((B * N / 2) * math.log(gamma / h_f)) ** -2
-
-
-def synthetic_system(
-    d=2, N=128, n_series=4, per_decade=20, noise_dz=0.0, noise_lv=0.0, curve_per_decade=None, rng=None,
-    integer_dz=False,
-):
-    """Ladders, force volumes and an angoricity curve that follow the paper's model exactly."""
-    rng = rng or np.random.default_rng(0)
-    k = np.arange(-3 * per_decade, per_decade + 1)
-    P = 1e-2 * 10.0 ** (k / per_decade)
-    P_c = pc_from(GAMMA_TRUE, H_F_TRUE, B_TRUE, N)
-    ladders, fvs = [], []
-    for s in range(n_series):
-        dz = B_TRUE * N * np.sqrt(P) + noise_dz * rng.standard_normal(P.size)
-        if integer_dz:
-            dz = np.maximum(np.round(dz), 0)
-        ladders.append(pd.DataFrame({"series": s, "k": k, "P": P, "delta_z": dz}))
-        lv = math.log(C_TRUE) + dz * math.log(GAMMA_TRUE) + noise_lv * rng.standard_normal(P.size)
-        keep = dz <= 40
-        fvs.append(pd.DataFrame({"series": s, "k": k[keep], "P": P[keep], "delta_z": dz[keep], "log_V_f": lv[keep]}))
-    cpd = curve_per_decade or per_decade
-    kc = np.arange(-3 * cpd, cpd + 1)
-    Pc_grid = 1e-2 * 10.0 ** (kc / cpd)
-    alpha = A_TRUE * (1 / Pc_grid + 1 / np.sqrt(P_c * Pc_grid)) + OFFSET
-    curve = pd.DataFrame({"P": Pc_grid, "alpha": alpha, "alpha_err": np.zeros_like(alpha)})
-    fit = {"A": A_TRUE, "A_err": 0.0, "P_c": P_c, "P_c_err": 0.0, "offset": OFFSET, "A_over_dm": A_TRUE / (d * 50)}
-    return SystemData(d, N, pd.concat(ladders, ignore_index=True), pd.concat(fvs, ignore_index=True), curve, fit)
+    return ScalingModel(B=B, gamma=gamma, h_f=h_f).P_c(N)
 
 
 # ----------------------------------------------------------------- closed forms
@@ -115,7 +93,7 @@ def test_angoricity_entropy_closed_form():
 
 def test_fit_system_noiseless_returns_constants():
     sd = synthetic_system(curve_per_decade=400)
-    row, diag = scaling.fit_system(sd, FitOptions(n_bootstrap=20, min_pn2=10.0))
+    row, diag = scaling.fit_system(sd, options(n_bootstrap=20, min_pn2=10.0))
     assert row["B"] == pytest.approx(B_TRUE, rel=1e-12)
     assert row["gamma"] == pytest.approx(GAMMA_TRUE, rel=1e-12)
     assert row["C"] == pytest.approx(C_TRUE, rel=1e-12)
@@ -132,7 +110,7 @@ def test_fit_system_noiseless_returns_constants():
 
 def test_entropy_curves_coincide_for_the_model():
     sd = synthetic_system(curve_per_decade=400)
-    table, record, curves = scaling.summarize([sd], FitOptions(n_bootstrap=5))
+    table, record, curves = scaling.summarize([sd], options(n_bootstrap=5))
     ang = curves[curves.source == "angoricity"]
     for source in ("force_volume", "force_volume_pc"):
         fv = curves[curves.source == source]
@@ -145,13 +123,13 @@ def test_entropy_curves_coincide_for_the_model():
 def test_B_d_pools_over_N():
     a = synthetic_system(N=64)
     b = synthetic_system(N=256)
-    est = scaling.fit_B_dimension([a, b], FitOptions(n_bootstrap=5))
+    est = scaling.fit_B_dimension([a, b], options(n_bootstrap=5))
     assert est[2].value == pytest.approx(B_TRUE, rel=1e-12)
 
 
 def test_one_series_gives_nan_errors_with_note():
     sd = synthetic_system(n_series=1)
-    row, diag = scaling.fit_system(sd, FitOptions(n_bootstrap=20))
+    row, diag = scaling.fit_system(sd, options(n_bootstrap=20))
     assert math.isnan(row["B_err"]) and math.isnan(row["gamma_err"])
     assert row["B"] == pytest.approx(B_TRUE)
     assert any("one series" in n for n in diag["notes"])
@@ -160,15 +138,15 @@ def test_one_series_gives_nan_errors_with_note():
 def test_empty_inputs_raise():
     sd = synthetic_system()
     with pytest.raises(ValueError, match="no force volumes"):
-        scaling.fit_system(SystemData(2, 128, sd.ladder, sd.forcevolume.iloc[:0]))
+        scaling.fit_system(SystemData(2, 128, sd.ladder, sd.forcevolume.iloc[:0]), options())
     with pytest.raises(ValueError, match="no ladder steps"):
-        scaling.fit_system(SystemData(2, 128, sd.ladder.iloc[:0], sd.forcevolume))
+        scaling.fit_system(SystemData(2, 128, sd.ladder.iloc[:0], sd.forcevolume), options())
 
 
 def test_without_angoricity_only_fv_constants():
     sd = synthetic_system()
     sd.curve, sd.angoricity_fit = None, None
-    row, _ = scaling.fit_system(sd, FitOptions(n_bootstrap=5))
+    row, _ = scaling.fit_system(sd, options(n_bootstrap=5))
     assert row["gamma"] == pytest.approx(GAMMA_TRUE)
     assert math.isnan(row["h_f"]) and math.isnan(row["h_f_entropy"]) and math.isnan(row["P_c"])
 
@@ -182,11 +160,15 @@ def test_bootstrap_coverage_with_known_noise():
     rng = np.random.default_rng(7)
     B_hat, B_err, g_hat, g_err = [], [], [], []
     for rep in range(40):
-        sd = synthetic_system(n_series=16, per_decade=5, noise_dz=3.0, noise_lv=0.5, rng=rng, integer_dz=True)
+        sd = synthetic_system(
+            n_series=16, per_decade=5, noise_dz=3.0, noise_lv=0.5, rng=rng, integer_dz=True
+        )
         sd.curve, sd.angoricity_fit = None, None
-        row, _ = scaling.fit_system(sd, FitOptions(n_bootstrap=60, seed=rep))
-        B_hat.append(row["B"]); B_err.append(row["B_err"])
-        g_hat.append(math.log(row["gamma"])); g_err.append(row["gamma_err"] / row["gamma"])
+        row, _ = scaling.fit_system(sd, options(n_bootstrap=60, seed=rep))
+        B_hat.append(row["B"])
+        B_err.append(row["B_err"])
+        g_hat.append(math.log(row["gamma"]))
+        g_err.append(row["gamma_err"] / row["gamma"])
     B_hat, B_err = np.array(B_hat), np.array(B_err)
     g_hat, g_err = np.array(g_hat), np.array(g_err)
     # unbiased within the Monte Carlo error of 40 repeats
@@ -205,7 +187,7 @@ def test_h_f_error_propagation_matches_linearised_formula():
     sd = synthetic_system(n_series=4)
     rel = 0.01
     sd.angoricity_fit = dict(sd.angoricity_fit, P_c_err=rel * sd.angoricity_fit["P_c"])
-    row, _ = scaling.fit_system(sd, FitOptions(n_bootstrap=400, seed=3))
+    row, _ = scaling.fit_system(sd, options(n_bootstrap=400, seed=3))
     P_c = sd.angoricity_fit["P_c"]
     # ln h_f = ln gamma - 2 / (B N sqrt(P_c)) => d ln h_f / d ln P_c = 1 / (B N sqrt(P_c))
     expected = row["h_f"] * rel / (B_TRUE * sd.N * math.sqrt(P_c))
@@ -213,73 +195,143 @@ def test_h_f_error_propagation_matches_linearised_formula():
     assert row["dz_c_err"] == pytest.approx(row["dz_c"] * rel / 2, rel=0.15)
 
 
+# ----------------------------------------------------------------- options
+
+
+def test_options_come_from_the_schema():
+    from jamming.config import default
+
+    opts = FitOptions.from_config()
+    assert opts.min_pn2 == default("scaling.B_min_PN2")
+    assert opts.dz_min == default("scaling.fv_delta_z_min")
+    assert opts.dz_max == default("scaling.fv_delta_z_max")
+    assert opts.n_bootstrap == default("scaling.n_bootstrap")
+    assert opts.m == default("localpressure.m")
+    scene = {
+        "scaling": {"B_min_PN2": 3.0, "fv_delta_z_min": 2, "fv_delta_z_max": 9, "n_bootstrap": 7},
+        "localpressure": {"m": 12},
+    }
+    assert FitOptions.from_config(scene) == FitOptions(3.0, 2, 9, 7, 12)
+    with pytest.raises(ValueError, match="n_bootstrap must be >= 0, got -1"):
+        options(n_bootstrap=-1)
+    with pytest.raises(ValueError, match="min_pn2"):
+        options(min_pn2=0.0)
+    with pytest.raises(ValueError, match="dz_max=2 must be >= dz_min=3"):
+        options(dz_min=3, dz_max=2)
+
+
+def test_bootstrap_estimate_is_the_shared_estimate():
+    from jamming.estimate import Estimate
+
+    est = scaling.BootstrapEstimate.from_replicates(2.0, np.array([1.0, 2.0, 3.0, np.nan]))
+    assert isinstance(est, Estimate)
+    assert est.stderr == pytest.approx(1.0) and est.n_bootstrap == 3 and est.converged
+    assert est.as_dict() == {
+        "value": 2.0,
+        "err": est.stderr,
+        "ci_low": est.ci_low,
+        "ci_high": est.ci_high,
+        "n_bootstrap": 3,
+    }
+    none = scaling.BootstrapEstimate.from_replicates(2.0, np.array([1.0]))
+    assert math.isnan(none.stderr) and "1 finite bootstrap replicates" in none.diagnostics["note"]
+
+
 # ----------------------------------------------------------------- files
-
-
-def _write_fv(path, frame):
-    out = frame.drop(columns="series").assign(
-        V_f=np.exp(frame.log_V_f), stderr=0.0, log_stderr=0.0, method="exact", seconds=0.0, converged=True
-    )
-    io.write_csv(path, out, "forcevolume_series", io.provenance(None, 0))
 
 
 def test_file_round_trip(tmp_path, monkeypatch):
     sd = synthetic_system(n_series=2)
-    rig, fvp = [], []
+    # an unconverged or failed step of each series is skipped
     for s in (0, 1):
-        f = tmp_path / f"rigidity/d2/N128/seed{s}.h5"
-        rig.append(f)
-        fvf = tmp_path / f"forcevolume/d2/N128/seed{s}.csv"
-        fv = sd.forcevolume[sd.forcevolume.series == s].copy()
-        fv.loc[fv.index[0], "log_V_f"] = np.nan  # an unconverged or failed step is skipped
-        _write_fv(fvf, fv)
-        fvp.append(fvf)
-    ladder_by_path = {str(p): sd.ladder[sd.ladder.series == s].drop(columns="series").assign(flag="") for s, p in enumerate(rig)}
+        first = sd.forcevolume.index[sd.forcevolume.series == s][0]
+        sd.forcevolume.loc[first, "log_V_f"] = np.nan
+    files = write_synthetic_files(tmp_path, [sd])
     # a flagged step must be ignored
-    first = ladder_by_path[str(rig[0])]
-    first.loc[first.index[-1], ["delta_z", "flag"]] = [1e6, "rank deficient"]
+    ladder = files.rigidity_series[str(files.rigidity[0])].table
+    ladder.loc[ladder.index[-1], ["delta_z", "flag"]] = [1e6, "rank deficient"]
+    monkeypatch.setattr("jamming.rigidity.load_rigidity", files.load_rigidity)
 
-    class Fake:
-        def __init__(self, table):
-            self.table = table
-
-    import types
-    import sys
-
-    fake = types.ModuleType("jamming.rigidity")
-    fake.load_rigidity = lambda path: Fake(ladder_by_path[str(path)])
-    monkeypatch.setitem(sys.modules, "jamming.rigidity", fake)
-
-    curve_path = tmp_path / "angoricity/d2/N128.csv"
-    io.write_csv(curve_path, sd.curve.assign(estimator="logistic", n_series=2), "angoricity_curve", io.provenance(None))
-    io.write_json(scaling.fit_path_for(curve_path), {"logistic": sd.angoricity_fit}, "angoricity_fit", io.provenance(None))
-
-    systems = scaling.load_systems(rig, fvp, [curve_path], estimator="logistic")
+    systems = scaling.load_systems(
+        files.rigidity, files.forcevolume, files.angoricity, estimator="logistic"
+    )
     assert len(systems) == 1 and systems[0].series == [0, 1]
-    table, record, curves = scaling.summarize(systems, FitOptions(n_bootstrap=5))
-    scaling.write_summary(table, record, curves, tmp_path / "s.csv", tmp_path / "s.json", tmp_path / "e.csv", io.provenance(None))
-    back = scaling.load_summary(tmp_path / "s.csv")
+    assert (systems[0].d, systems[0].N) == (2, 128)
+    table, record, curves = scaling.summarize(systems, options(n_bootstrap=5))
+    scaling.write_summary(
+        table,
+        record,
+        curves,
+        tmp_path / "s.csv",
+        tmp_path / "s.json",
+        tmp_path / "e.csv",
+        io.provenance(None),
+    )
+    back = scaling.load_summary(tmp_path / "s.csv").table
     assert back.loc[0, "B"] == pytest.approx(B_TRUE, rel=1e-12)
     assert back.loc[0, "gamma"] == pytest.approx(GAMMA_TRUE, rel=1e-12)
-    assert not scaling.load_entropy_curves(tmp_path / "e.csv").empty
+    assert not scaling.load_entropy_curves(tmp_path / "e.csv").table.empty
+    fits = scaling.load_fits(tmp_path / "s.json")
+    assert fits.record["options"]["n_bootstrap"] == 5 and fits.attrs["package"] == "jamming"
     with pytest.raises(ValueError, match="estimator 'histogram'"):
-        scaling.load_systems(rig, fvp, [curve_path], estimator="histogram")
+        scaling.load_systems(
+            files.rigidity, files.forcevolume, files.angoricity, estimator="histogram"
+        )
     with pytest.raises(io.FileFormatError):
-        scaling.load_summary(curve_path)
+        scaling.load_summary(files.angoricity[0])
+    with pytest.raises(io.FileFormatError):
+        scaling.load_fits(tmp_path / "s.csv")
 
 
-def test_parse_system_path():
-    assert scaling.parse_system_path("results/rigidity/d3/N256/seed7.h5") == (3, 256, 7)
-    assert scaling.parse_system_path("results/angoricity/d4/N1024.csv") == (4, 1024, None)
-    with pytest.raises(ValueError, match="d<d>/N<N>"):
-        scaling.parse_system_path("results/foo.csv")
+def test_files_are_grouped_by_their_attributes_not_their_paths(tmp_path, monkeypatch):
+    """(d, N, seed) come from each file; a file that does not fit its group is refused by name."""
+    a, b = synthetic_system(N=64, n_series=2), synthetic_system(N=128, n_series=2)
+    files = write_synthetic_files(tmp_path, [a, b])
+    monkeypatch.setattr("jamming.rigidity.load_rigidity", files.load_rigidity)
+    # the same files under paths that say nothing about (d, N, seed)
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    fv = []
+    for i, path in enumerate(files.forcevolume):
+        fv.append(plain / f"series{i}.csv")
+        fv[-1].write_text(path.read_text())
+    systems = scaling.load_systems(files.rigidity, fv)
+    assert [(s.d, s.N, s.series) for s in systems] == [(2, 64, [0, 1]), (2, 128, [0, 1])]
+    # a force-volume series of N = 128 given with the rigidity series of N = 64 only
+    with pytest.raises(
+        ValueError, match=r"series2\.csv: forcevolume series d=2, N=128, seed=0 has no rigidity"
+    ):
+        scaling.load_systems(files.rigidity[:2], fv[:3])
+    with pytest.raises(
+        ValueError, match=r"seed1\.h5: rigidity series d=2, N=64, seed=1 has no forcevolume"
+    ):
+        scaling.load_systems(files.rigidity[:2], fv[:1])
+    with pytest.raises(ValueError, match=r"series0\.csv.*given twice"):
+        scaling.load_systems(files.rigidity[:2], [fv[0], fv[1], fv[0]])
+    with pytest.raises(ValueError, match=r"N128\.csv: angoricity curve of d=2, N=128, but no"):
+        scaling.load_systems(files.rigidity[:2], fv[:2], files.angoricity, estimator="logistic")
+    with pytest.raises(ValueError, match="without the estimator"):
+        scaling.load_systems(files.rigidity, fv, files.angoricity)
+    # a fit beside a curve that records another system
+    curve = files.angoricity[0]
+    from jamming.angoricity import fit_path_for
+
+    fit_path_for(curve).write_text(fit_path_for(files.angoricity[1]).read_text())
+    with pytest.raises(
+        io.FileFormatError, match="N64_fit.json: the angoricity fit is for d=2, N=128"
+    ):
+        scaling.load_systems(files.rigidity, fv, files.angoricity, estimator="logistic")
 
 
-def test_select_angoricity_fit_layouts():
-    top = {"jamming_kind": "angoricity_fit", "provenance": {}, "main_estimator": "logistic", "A": 70.0,
-           "P_c": 1e-3, "offset": 0.0, "estimators": ["logistic", "histogram"]}
-    assert scaling.select_angoricity_fit(top, "logistic")["A"] == 70.0
-    nested = {"histogram": {"A": 60.0, "P_c": 2e-3, "offset": 1.0}}
-    assert scaling.select_angoricity_fit(nested, "histogram")["P_c"] == 2e-3
-    with pytest.raises(ValueError, match="no fit for estimator 'histogram'.*logistic"):
-        scaling.select_angoricity_fit(top, "histogram")
+def test_a_file_without_its_system_attributes_is_refused(tmp_path, monkeypatch):
+    import types
+
+    sd = synthetic_system(n_series=1)
+    files = write_synthetic_files(tmp_path, [sd])
+    series = files.rigidity_series[str(files.rigidity[0])]
+    monkeypatch.setattr(
+        "jamming.rigidity.load_rigidity",
+        lambda path: types.SimpleNamespace(path=path, attrs={"d": 2, "N": 128}, table=series.table),
+    )
+    with pytest.raises(io.FileFormatError, match="seed0.h5: the file does not record 'seed'"):
+        scaling.load_systems(files.rigidity, files.forcevolume)

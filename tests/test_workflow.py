@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import h5py
 import pytest
+from conftest import GOODRICH_FILES
 
 SCENES = ["config.yaml", "configs/ci.yaml", "configs/paper.yaml"]
 
@@ -14,7 +17,10 @@ SCENES = ["config.yaml", "configs/ci.yaml", "configs/paper.yaml"]
 def _snakemake(snakemake_bin, repo, cwd, *args, timeout=600):
     return subprocess.run(
         [str(snakemake_bin), "-s", str(repo / "Snakefile"), *args],
-        cwd=cwd, capture_output=True, text=True, timeout=timeout,
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
     )
 
 
@@ -24,8 +30,40 @@ def test_dry_run_of_every_scene(tmp_path, repo, snakemake_bin, scene):
     assert run.returncode == 0, run.stdout + run.stderr
 
 
+def test_one_figure_rule_and_a_work_precision_rule_with_its_inputs(tmp_path, repo, snakemake_bin):
+    """Six figures from one wildcard rule; the work-precision jobs read the reference
+    packings and nothing in tests/ or benchmarks/."""
+    run = _snakemake(
+        snakemake_bin, repo, tmp_path, "-n", "-p", "--configfile", str(repo / "config.yaml")
+    )
+    assert run.returncode == 0, run.stdout + run.stderr
+    text = run.stdout + run.stderr
+    from jamming.figures import FIGURES
+
+    figures = re.findall(r"jamming figure (\w+) ", text)
+    assert sorted(figures) == sorted(FIGURES)
+    assert re.search(r"^figure\s+6$", text, re.M), text[-2000:]
+    blocks = [
+        b
+        for b in re.split(r"\n(?=(?:local)?rule \w+:)", text)
+        if b.startswith("rule work_precision:")
+    ]
+    assert len(blocks) == 2
+    for block in blocks:
+        assert "jamming work-precision" in block
+        assert "tests/" not in block and "benchmarks/" not in block.replace(
+            "results/benchmarks/", ""
+        )
+    forcevolume = next(b for b in blocks if "work-precision forcevolume" in b)
+    inputs = re.search(r"^\s+input: (.*)$", forcevolume, re.M).group(1).split(", ")
+    assert sorted(Path(p).name for p in inputs) == sorted(GOODRICH_FILES)
+    assert all(Path(p).parent == repo / "data" / "goodrich_packings" for p in inputs)
+
+
 def test_plain_run_is_local_not_slurm(tmp_path, repo, snakemake_bin):
-    run = _snakemake(snakemake_bin, repo, tmp_path, "-n", "--configfile", str(repo / "configs/ci.yaml"))
+    run = _snakemake(
+        snakemake_bin, repo, tmp_path, "-n", "--configfile", str(repo / "configs/ci.yaml")
+    )
     assert run.returncode == 0
     assert "slurm" not in (run.stdout + run.stderr).lower()
 
@@ -35,7 +73,13 @@ def test_plain_run_is_local_not_slurm(tmp_path, repo, snakemake_bin):
 def test_ci_scene_end_to_end(tmp_path, repo, snakemake_bin):
     """Every target of the tiny scene is produced and carries provenance."""
     run = _snakemake(
-        snakemake_bin, repo, tmp_path, "--cores", "2", "--configfile", str(repo / "configs/ci.yaml"),
+        snakemake_bin,
+        repo,
+        tmp_path,
+        "--cores",
+        "2",
+        "--configfile",
+        str(repo / "configs/ci.yaml"),
         timeout=1200,
     )
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]

@@ -7,7 +7,7 @@
 #
 # No account or partition is named here: they belong to you, in your own profile
 # (~/.config/snakemake/<name>/config.yaml, used with --profile <name>) or on the
-# command line as above. See README.md, "Running on a SLURM cluster".
+# command line as above. See docs/cluster.md.
 #
 # Per-job mem_mb, runtime (minutes) and threads come from the rules themselves
 # (workflow/rules/*.smk; the scaling helpers are in workflow/rules/common.smk): they

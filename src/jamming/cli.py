@@ -15,13 +15,15 @@ from jamming import __version__
 
 # Stage commands, in workflow order. A stage adds its line when its command lands.
 COMMAND_MODULES: list[str] = [
-    "ladder",
+    "packings",
     "rigidity",
     "forcevolume",
     "localpressure",
     "angoricity",
     "scaling",
     "figures",
+    "workprecision",
+    "docs",
     "cluster",
 ]
 

@@ -13,15 +13,19 @@ where Delta Z reaches 0, the force volume runs where Delta Z <= ``max_delta_z``)
 per-step coefficients are in :data:`STAGE_COSTS` with where each number comes from.
 Requests are the estimate times :data:`SAFETY`, plus a start-up allowance.
 
-This module must not run, read or schedule anything: it is arithmetic on the config.
+This module must not run, read or schedule anything: it is arithmetic on the config
+(keys a partial config lacks take the schema's defaults).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
+
+from jamming.config import default
 
 #: Delta Z = B(d) N sqrt(P), the paper's thermodynamic-limit fit (d = 2..5).
 B_DELTA_Z = {2: 2.1, 3: 6.0, 4: 12.5, 5: 23.0}
@@ -58,28 +62,58 @@ class StageCost:
 
 STAGE_COSTS: dict[str, StageCost] = {
     "packings": StageCost(
-        "ladder", 0.3, 1.5, 2.5, 0.0, 1000.0, 0.25,
+        "ladder",
+        0.3,
+        1.5,
+        2.5,
+        0.0,
+        1000.0,
+        0.25,
         "benchmarks/bench_packings.py: 0.27 s per ladder step at d=3, N=256 and 0.05 s at "
         "d=2 (one core); FIRE cost per iteration ~N (measured to N=1024) times iterations "
         "~N^0.5 (assumed, near jamming); x2.5 per dimension (d=2 -> 3: x5, d=3 -> 4 at N=64: x1.9)",
     ),
     "rigidity": StageCost(
-        "ladder", 0.016, 2.0, 4.5, 0.0, 1000.0, 0.1,
+        "ladder",
+        0.016,
+        2.0,
+        4.5,
+        0.0,
+        1000.0,
+        0.1,
         "benchmarks/bench_rigidity.py (sparse route, N=4096): 1, 4, 32, 90 s per step for "
         "d=2..5, ~N^2 (fill of the SuperLU factor)",
     ),
     "forcevolume": StageCost(
-        "small_dz", 10.0, 1.0, 1.5, 0.0, 1500.0, 0.1,
-        "notes/forcevolume-methods.md: row reduction 1-30 s for 20000 rows, rare-event about "
+        "small_dz",
+        10.0,
+        1.0,
+        1.5,
+        0.0,
+        1500.0,
+        0.1,
+        "docs/science.md section 8: row reduction 1-30 s for 20000 rows, rare-event about "
         "1-4 s per run at k <= 12 (x n_runs = 4), growing with k and the contact count ~dN "
         "(no benchmark on real series at k ~ 100 yet)",
     ),
     "localpressure": StageCost(
-        "ladder", 0.2, 1.0, 1.5, 0.0, 1000.0, 0.05,
+        "ladder",
+        0.2,
+        1.0,
+        1.5,
+        0.0,
+        1000.0,
+        0.05,
         "k-nearest-neighbour clusters per step, linear in N (estimate)",
     ),
     "angoricity": StageCost(
-        "none", 0.0, 0.0, 1.0, 20.0, 2000.0, 0.0,
+        "none",
+        0.0,
+        0.0,
+        1.0,
+        20.0,
+        2000.0,
+        0.0,
         "bootstrap over whole series of one (d, N) (estimate)",
     ),
     "scaling": StageCost("none", 0.0, 0.0, 1.0, 10.0, 2000.0, 0.0, "fits of tables (estimate)"),
@@ -95,9 +129,13 @@ def max_runtime_minutes() -> int:
     try:
         value = int(raw)
     except ValueError:
-        raise ValueError(f"JAMMING_MAX_RUNTIME_MIN={raw!r}: expected whole minutes, e.g. 1440") from None
+        raise ValueError(
+            f"JAMMING_MAX_RUNTIME_MIN={raw!r}: expected whole minutes, e.g. 1440"
+        ) from None
     if value < STARTUP_MINUTES + 1:
-        raise ValueError(f"JAMMING_MAX_RUNTIME_MIN={value}: expected at least {STARTUP_MINUTES + 1} minutes")
+        raise ValueError(
+            f"JAMMING_MAX_RUNTIME_MIN={value}: expected at least {STARTUP_MINUTES + 1} minutes"
+        )
     return value
 
 
@@ -118,7 +156,8 @@ def _check(d: int, N: int) -> None:
 def lowest_pressure(d: int, N: int, packing: Mapping[str, Any]) -> float:
     """Pressure where Delta Z = B N sqrt(P) reaches 1, the expected end of the ladder."""
     _check(d, N)
-    return max(float(packing.get("P_floor", 1e-12)), (1.0 / (_b(d) * N)) ** 2)
+    p_floor = packing["P_floor"] if "P_floor" in packing else default("packing.P_floor")
+    return max(float(p_floor), (1.0 / (_b(d) * N)) ** 2)
 
 
 def ladder_steps(d: int, N: int, packing: Mapping[str, Any]) -> int:
@@ -151,7 +190,10 @@ def estimated_minutes(stage: str, d: int, N: int, config: Mapping[str, Any]) -> 
     if cost.steps == "ladder":
         steps = ladder_steps(d, N, config["packing"])
     elif cost.steps == "small_dz":
-        max_dz = int(config.get("forcevolume", {}).get("max_delta_z", 40))
+        fv = config.get("forcevolume", {})
+        max_dz = int(
+            fv["max_delta_z"] if "max_delta_z" in fv else default("forcevolume.max_delta_z")
+        )
         steps = small_delta_z_steps(d, N, config["packing"], max_dz)
     else:
         steps = 0

@@ -16,8 +16,9 @@ import functools
 import math
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
@@ -166,7 +167,9 @@ def check_scene(config: Mapping[str, Any]) -> None:
             raise ConfigError(f"config key '{key}': (d={d}, N={n}) is listed twice")
         seen.add((d, n))
         if n < d + 2:
-            raise ConfigError(f"config key '{key}.N': N={n} is too small for d={d} (expected N >= d + 2)")
+            raise ConfigError(
+                f"config key '{key}.N': N={n} is too small for d={d} (expected N >= d + 2)"
+            )
         if m >= n:
             raise ConfigError(
                 f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
@@ -244,7 +247,9 @@ def prepare_job_environment(workdir: str | Path = ".") -> None:
     - One BLAS/OpenMP thread per job unless a rule sets more: jobs already run in
       parallel, and oversubscribed BLAS threads made small solves ten times slower.
     """
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(workdir).resolve() / ".snakemake" / "numba_cache"))
+    os.environ.setdefault(
+        "NUMBA_CACHE_DIR", str(Path(workdir).resolve() / ".snakemake" / "numba_cache")
+    )
     bindir = os.path.dirname(sys.executable)
     path = os.environ.get("PATH", "")
     if path.split(os.pathsep)[0] != bindir:

@@ -1,6 +1,6 @@
 """Local pressures of a packing series: force moments of clusters of m + 1 particles.
 
-What it computes (SCIENCE.md section 5):
+What it computes (docs/science.md section 5):
 
 - per-particle force moment g_i = (1/2) sum over contacts j of i of f_ij r_ij, so that
   sum_i g_i = sum over contacts f r (the global force moment);
@@ -16,22 +16,33 @@ volume is never used: the exponential tilt p(Pi) ~ Omega(Pi) exp(-alpha Pi) only
 for a variable defined the same way in every packing of the series.
 
 Contacts and forces come from :mod:`jamming.packings.contacts` (all touching pairs, rattlers
-included, so that sum g_i reproduces the global pressure exactly). This module must not
-estimate angoricity, fit anything, or define what a contact is.
+included, so that sum g_i reproduces the global pressure exactly). The periodic neighbour
+search is scipy's cKDTree with a periodic box (no minimum image is written out here).
+
+Files: ``localpressure_series`` (HDF5, layout docs/contracts.md), written by
+:func:`write_samples` and read by :func:`load_samples`; its root attributes say what it is
+about (``d``, ``N``, ``seed``, and the settings ``m``, ``n_clusters``, ``reference_k``,
+with ``kappa``). Settings default to the scene schema's ``localpressure.*``.
+
+This module must not estimate angoricity, fit anything, or define what a contact is.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Mapping
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
+from jamming.config import default
+from jamming.io import PROVENANCE_PREFIX, hdf5_atomic, open_hdf5, read_hdf5_provenance
+from jamming.packings import load_series
 from jamming.packings.contacts import find_contacts, validate_packing
-from jamming.io import hdf5_atomic, open_hdf5
 from jamming.packings.potential import packing_fraction
+from jamming.packings.series import step_name  # the same group names as the packings series
 
 KIND = "localpressure_series"
 
@@ -103,8 +114,10 @@ def local_pressures(
     n, d = positions.shape
     centers = np.asarray(centers, dtype=np.int64)
     if centers.size and (centers.min() < 0 or centers.max() >= n):
-        raise ValueError(f"centers must be particle indices in [0, {n}), got range"
-                         f" [{centers.min()}, {centers.max()}]")
+        raise ValueError(
+            f"centers must be particle indices in [0, {n}), got range"
+            f" [{centers.min()}, {centers.max()}]"
+        )
     if not (np.isfinite(kappa) and kappa > 0):
         raise ValueError(f"kappa={kappa!r}: expected a positive finite constant")
     g = particle_force_moments(positions, diameters, box_length)
@@ -119,12 +132,17 @@ def local_pressures(
 
 @dataclass
 class LocalPressureSeries:
-    """Cluster samples of every ladder step of one series (layout: CONTRACTS.md)."""
+    """Cluster samples of every ladder step of one series (layout: docs/contracts.md).
+
+    ``attrs``: d, N, seed, kappa, m, n_clusters, reference_k (the file's root attributes)
+    and, once read from a file, ``provenance``; ``path`` is the file it was read from.
+    """
 
     table: pd.DataFrame  # one row per step, sorted by P: k, P, m, kappa, n_clusters, mean_pi
     pi: dict[int, np.ndarray]  # k -> local pressures
     centers: dict[int, np.ndarray]  # k -> seeding particle of each sample
     attrs: dict = field(default_factory=dict)
+    path: Path | None = None
 
     @property
     def pressures(self) -> np.ndarray:
@@ -149,14 +167,17 @@ def sample_series(
     m: int,
     n_clusters: int,
     seed: int,
-    reference_k: int = 0,
+    reference_k: int | None = None,
     extra: Mapping[int, Mapping] | None = None,
 ) -> LocalPressureSeries:
     """Local pressures of every step (k, P) of a series; ``packing(k)`` returns one packing.
 
     kappa is the packing fraction of step ``reference_k`` (the step nearest to it when
-    absent); clusters are drawn afresh for every step from a stream seeded by (seed, k).
+    absent; None: the scene's ``localpressure.reference_k``); clusters are drawn afresh
+    for every step from a stream seeded by (seed, k).
     """
+    if reference_k is None:
+        reference_k = default("localpressure.reference_k")
     steps = sorted(((int(k), float(P)) for k, P in steps), key=lambda s: s[1])
     if not steps:
         raise ValueError("the packing series has no steps")
@@ -177,45 +198,66 @@ def sample_series(
         centers = draw_centers(n, n_clusters, step_seed(seed, k))
         pi = local_pressures(positions, diameters, box, m, kappa, centers)
         pis[k], cents[k] = pi, centers
-        row = {"k": k, "P": P, "m": m, "kappa": kappa, "n_clusters": n_clusters,
-               "mean_pi": float(pi.mean()), "phi": packing_fraction(diameters, box, d)}
+        row = {
+            "k": k,
+            "P": P,
+            "m": m,
+            "kappa": kappa,
+            "n_clusters": n_clusters,
+            "mean_pi": float(pi.mean()),
+            "phi": packing_fraction(diameters, box, d),
+        }
         if extra and k in extra:
             row.update({key: extra[k][key] for key in ("delta_z",) if key in extra[k]})
         rows.append(row)
-    attrs = {"kappa": kappa, "m": m, "d": d, "N": n, "seed": int(seed),
-             "reference_k": ref, "n_clusters": n_clusters}
+    attrs = {
+        "kappa": kappa,
+        "m": m,
+        "d": d,
+        "N": n,
+        "seed": int(seed),
+        "reference_k": ref,
+        "n_clusters": n_clusters,
+    }
     return LocalPressureSeries(pd.DataFrame(rows), pis, cents, attrs)
 
 
-def sample_packing_series(path, m: int, n_clusters: int, seed: int | None = None,
-                          reference_k: int = 0) -> LocalPressureSeries:
-    """Local pressures of a packing_series file (read with jamming.packings.ladder.load_series)."""
-    from jamming.packings.ladder import load_series
+def sample_packings_series(
+    path, m: int, n_clusters: int, seed: int | None = None, reference_k: int | None = None
+) -> LocalPressureSeries:
+    """Local pressures of a packings series file (read with jamming.packings.load_series).
 
+    ``seed`` None: the series' own seed; ``reference_k`` None: the scene's default.
+    """
     series = load_series(path)
     table = series.table
     if seed is None:
-        seed = int(series.attrs.get("seed", 0))
-    extra = {int(r["k"]): {"delta_z": int(r["delta_z"])} for _, r in table.iterrows()
-             if "delta_z" in table.columns}
-    result = sample_series(zip(table["k"], table["P"]), series.packing, m, n_clusters,
-                           seed, reference_k, extra)
+        if "seed" not in series.attrs:
+            raise ValueError(f"{path}: no 'seed' attribute to seed the cluster draws; give seed")
+        seed = int(series.attrs["seed"])
+    extra = {
+        int(r["k"]): {"delta_z": int(r["delta_z"])}
+        for _, r in table.iterrows()
+        if "delta_z" in table.columns
+    }
+    result = sample_series(
+        zip(table["k"], table["P"]), series.packing, m, n_clusters, seed, reference_k, extra
+    )
     for key in ("d", "N"):
         if key in series.attrs and int(series.attrs[key]) != result.attrs[key]:
-            raise ValueError(f"{path}: attribute {key}={series.attrs[key]} does not match the"
-                             f" packings ({key}={result.attrs[key]})")
+            raise ValueError(
+                f"{path}: attribute {key}={series.attrs[key]} does not match the"
+                f" packings ({key}={result.attrs[key]})"
+            )
     return result
 
 
-def step_name(k: int) -> str:
-    return f"k{int(k):+05d}"
-
-
 def write_samples(path, series: LocalPressureSeries, record: Mapping[str, str]) -> None:
-    """Write a localpressure_series HDF5 file atomically (layout: CONTRACTS.md)."""
+    """Write a localpressure_series HDF5 file atomically (layout: docs/contracts.md)."""
     with hdf5_atomic(path, KIND, record) as f:
         for key, value in series.attrs.items():
-            f.attrs[key] = value
+            if key != "provenance":  # the record given here is this file's provenance
+                f.attrs[key] = value
         steps = f.create_group("steps")
         for _, row in series.table.iterrows():
             k = int(row["k"])
@@ -229,14 +271,24 @@ def write_samples(path, series: LocalPressureSeries, record: Mapping[str, str]) 
 
 
 def load_samples(path) -> LocalPressureSeries:
-    """Read a localpressure_series file; FileFormatError for a foreign or broken file."""
+    """Read a localpressure_series file; FileFormatError for a foreign or broken file.
+
+    ``.attrs`` holds the root attributes (d, N, seed, kappa, m, n_clusters, reference_k)
+    and ``provenance`` (the record the file was written with).
+    """
+    path = Path(path)
     with open_hdf5(path, KIND) as f:
-        attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+        attrs = {
+            k: (v.item() if isinstance(v, np.generic) else v)
+            for k, v in f.attrs.items()
+            if k != "jamming_kind" and not k.startswith(PROVENANCE_PREFIX)
+        }
+        attrs["provenance"] = read_hdf5_provenance(f)
         table = pd.DataFrame(np.asarray(f["table"][()]))
         pis, cents = {}, {}
-        for name, grp in f["steps"].items():
+        for grp in f["steps"].values():
             k = int(grp.attrs["k"])
             pis[k] = np.asarray(grp["pi"][()], dtype=np.float64)
             cents[k] = np.asarray(grp["centers"][()], dtype=np.int64)
     table = table.sort_values("P", kind="stable").reset_index(drop=True)
-    return LocalPressureSeries(table, pis, cents, attrs)
+    return LocalPressureSeries(table, pis, cents, attrs, path)

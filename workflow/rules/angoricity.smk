@@ -1,7 +1,7 @@
 # Angoricity stage: alpha(P) of one (d, N) from the local pressures of all its series
 # (neighbouring ladder steps, samples pooled over series), error bars from a bootstrap
 # over whole series, and the fit alpha = A (1/P + 1/sqrt(P_c P)) + offset over
-# [fit_P_min, fit_P_max] (SCIENCE.md section 5). Science in jamming.angoricity.
+# [fit_P_min, fit_P_max] (docs/science.md section 5). Science in jamming.angoricity.
 
 
 rule angoricity:

@@ -40,7 +40,7 @@ def system_files(stage, ext, systems=None):
     return [f"results/{stage}/d{d}/N{n}.{ext}" for d, n in (systems or SYSTEMS)]
 
 
-# Cluster sizing (profiles/slurm; README "Running on a SLURM cluster"): per-job memory and walltime
+# Cluster sizing (profiles/slurm; docs/cluster.md): per-job memory and walltime
 # from jamming.cluster, growing with the job's (d, N) and with the retry attempt. Use in
 # every per-series stage: `mem_mb=mem_mb_for("<stage>")`, `runtime=runtime_for("<stage>")`;
 # rules without d/N wildcards are sized for the scene's largest system.
@@ -68,3 +68,30 @@ def runtime_for(stage):
         return runtime_minutes(stage, *_job_system(wildcards), config, attempt=attempt)
 
     return runtime_of_job
+
+
+# Inputs that depend on a {name} wildcard (the figures): `table`
+# maps each name to {command-line option: file or files}; `reads_too` to further files
+# the job reads without naming them (e.g. the fit beside each angoricity curve).
+def inputs_by_option(table, reads_too=None):
+    """Input function: every file of table[name] and reads_too[name], by name (unpack it)."""
+
+    def inputs_of_name(wildcards):
+        return {**table[wildcards.name], **(reads_too or {}).get(wildcards.name, {})}
+
+    return inputs_of_name
+
+
+def options_of_inputs(table, settings=None):
+    """Params function: `--<option> <files>` for each entry of table[name], then settings[name]."""
+
+    def options_of_name(wildcards, input):
+        options = []
+        for option in table[wildcards.name]:
+            files = input[option]
+            files = [files] if isinstance(files, str) else list(files)
+            options.append(f"--{option} {' '.join(files)}")
+        extra = (settings or {}).get(wildcards.name)
+        return " ".join([*options, extra] if extra else options)
+
+    return options_of_name

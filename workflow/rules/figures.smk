@@ -1,189 +1,106 @@
 # Figures stage: the paper's four figures, the Delta Z collapse and the entropy
 # comparison, each as PDF and PNG and in the Snakemake report (captions in
-# workflow/report/). Science in jamming.figures.*; each rule only calls the CLI.
+# workflow/report/figure.rst), and the work-precision charts of the estimators.
+# Science in jamming.figures.* and jamming.<stage>.workprecision; the rules only call the CLI.
+
+import glob
 
 FIG_FORMATS = list(config["figures"]["formats"])
 FIG1 = config["figure1"]
-FIG1_PACKING = f"results/packings/d{FIG1['d']}/N{FIG1['N']}/seed{FIG1['seed']}.h5"
 MAIN = config["figures"]["main_system"]
+SUMMARY = "results/tables/summary.csv"
+
+# The inputs of every figure, by the `jamming figure <name>` option that takes them; the
+# names are those of jamming.figures.FIGURES and of the output files.
+FIGURE_INPUTS = {
+    "fig1_method": {
+        "packing": f"results/packings/d{FIG1['d']}/N{FIG1['N']}/seed{FIG1['seed']}.h5",
+    },
+    "fig2_force_volume": {
+        "forcevolume": series_files("forcevolume", "csv", [(MAIN["d"], MAIN["N"])]),
+        "summary": SUMMARY,
+    },
+    "fig3_angoricity": {
+        "angoricity": system_files("angoricity", "csv"),
+        "summary": SUMMARY,
+    },
+    "fig4_constants": {"summary": SUMMARY},
+    "delta_z_collapse": {
+        "rigidity": series_files("rigidity", "h5"),
+        "summary": SUMMARY,
+        "fits": "results/tables/summary_fits.json",
+    },
+    "entropy_comparison": {
+        "entropy": "results/tables/entropy_comparison.csv",
+        "summary": SUMMARY,
+    },
+}
+# Files a figure reads without an option of their own: the fit beside each curve.
+FIGURE_READS_TOO = {"fig3_angoricity": {"angoricity_fit": ANGORICITY_FITS}}
+# Settings a figure takes as options.
+FIGURE_SETTINGS = {
+    "fig2_force_volume": f"--d {MAIN['d']} --N {MAIN['N']}",
+    "fig3_angoricity": f"--estimator {config['angoricity']['main_estimator']}",
+}
+FIGURE_NAMES = list(FIGURE_INPUTS)
 
 
-FIGURE_NAMES = [
-    "fig1_method",
-    "fig2_force_volume",
-    "fig3_angoricity",
-    "fig4_constants",
-    "delta_z_collapse",
-    "entropy_comparison",
-]
 # results/figures/<name>.<fmt> per format; the PNG (else the first format) is in the report.
 in_report = report  # a line starting with `report` would be the report: directive
 FIG_SHOWN = "png" if "png" in FIG_FORMATS else FIG_FORMATS[0]
-FIGURE_OUTPUTS = {
-    name: [
-        (
-            in_report(
-                f"results/figures/{name}.{fmt}",
-                caption=f"../report/{name}.rst",
-                category="Figures",
+
+
+rule figure:
+    input:
+        unpack(inputs_by_option(FIGURE_INPUTS, FIGURE_READS_TOO)),
+    output:
+        [
+            (
+                in_report(
+                    f"results/figures/{{name}}.{fmt}",
+                    caption="../report/figure.rst",
+                    category="Figures",
+                )
+                if fmt == FIG_SHOWN
+                else f"results/figures/{{name}}.{fmt}"
             )
-            if fmt == FIG_SHOWN
-            else f"results/figures/{name}.{fmt}"
-        )
-        for fmt in FIG_FORMATS
-    ]
-    for name in FIGURE_NAMES
+            for fmt in FIG_FORMATS
+        ],
+    log:
+        "logs/figures/{name}.log",
+    wildcard_constraints:
+        name="|".join(FIGURE_NAMES),
+    conda:
+        ENV
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        stem=lambda wildcards, output: os.path.splitext(output[0])[0],
+        options=options_of_inputs(FIGURE_INPUTS, FIGURE_SETTINGS),
+        formats=" ".join(FIG_FORMATS),
+        config_hash=CONFIG_HASH,
+    shell:
+        "jamming figure {wildcards.name} {params.options} --out {params.stem}"
+        " --formats {params.formats} --config-hash {params.config_hash}"
+        " > {log} 2>&1"
+
+
+# Work-precision charts of the estimators on systems with known answers
+# (jamming.testsystems, and for the force volume the reference packings in data/): the
+# quick mode of `jamming work-precision`, about half a minute each.
+REFERENCE_DIR = os.path.join(workflow.basedir, "data", "goodrich_packings")
+REFERENCE_PACKINGS = sorted(glob.glob(os.path.join(REFERENCE_DIR, "*.nc")))
+WORK_PRECISION_INPUTS = {"forcevolume": REFERENCE_PACKINGS, "angoricity": []}
+WORK_PRECISION_OPTIONS = {
+    "forcevolume": f"--references {REFERENCE_DIR}",
+    "angoricity": "",
 }
 
 
-rule figure_fig1:
-    input:
-        FIG1_PACKING,
-    output:
-        FIGURE_OUTPUTS["fig1_method"],
-    log:
-        "logs/figures/fig1_method.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-    shell:
-        "jamming figure fig1 --packing {input} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-rule figure_fig2:
-    input:
-        forcevolume=series_files("forcevolume", "csv", [(MAIN["d"], MAIN["N"])]),
-        summary="results/tables/summary.csv",
-    output:
-        FIGURE_OUTPUTS["fig2_force_volume"],
-    log:
-        "logs/figures/fig2_force_volume.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-        d=MAIN["d"],
-        N=MAIN["N"],
-    shell:
-        "jamming figure fig2 --forcevolume {input.forcevolume} --summary {input.summary}"
-        " --d {params.d} --N {params.N} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-rule figure_fig3:
-    input:
-        angoricity=system_files("angoricity", "csv"),
-        angoricity_fit=ANGORICITY_FITS,
-        summary="results/tables/summary.csv",
-    output:
-        FIGURE_OUTPUTS["fig3_angoricity"],
-    log:
-        "logs/figures/fig3_angoricity.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-        estimator=config["angoricity"]["main_estimator"],
-    shell:
-        "jamming figure fig3 --angoricity {input.angoricity} --summary {input.summary}"
-        " --estimator {params.estimator} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-rule figure_fig4:
-    input:
-        summary="results/tables/summary.csv",
-    output:
-        FIGURE_OUTPUTS["fig4_constants"],
-    log:
-        "logs/figures/fig4_constants.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-    shell:
-        "jamming figure fig4 --summary {input.summary} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-rule figure_delta_z_collapse:
-    input:
-        rigidity=series_files("rigidity", "h5"),
-        summary="results/tables/summary.csv",
-        fits="results/tables/summary_fits.json",
-    output:
-        FIGURE_OUTPUTS["delta_z_collapse"],
-    log:
-        "logs/figures/delta_z_collapse.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-    shell:
-        "jamming figure delta_z_collapse --rigidity {input.rigidity}"
-        " --summary {input.summary} --fits {input.fits} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-rule figure_entropy_comparison:
-    input:
-        entropy="results/tables/entropy_comparison.csv",
-        summary="results/tables/summary.csv",
-    output:
-        FIGURE_OUTPUTS["entropy_comparison"],
-    log:
-        "logs/figures/entropy_comparison.log",
-    conda:
-        ENV
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        stem=lambda w, output: os.path.splitext(output[0])[0],
-        formats=" ".join(FIG_FORMATS),
-        config_hash=CONFIG_HASH,
-    shell:
-        "jamming figure entropy_comparison --entropy {input.entropy}"
-        " --summary {input.summary} --out {params.stem}"
-        " --formats {params.formats} --config-hash {params.config_hash}"
-        " > {log} 2>&1"
-
-
-# Work-precision charts of the estimators (synthetic and fixture cones / ladders with
-# known answers): the quick modes of the stage benchmarks, about half a minute each.
 rule work_precision:
+    input:
+        references=lambda wildcards: WORK_PRECISION_INPUTS[wildcards.stage],
     output:
         chart=in_report(
             "results/figures/work_precision_{stage}.png",
@@ -203,14 +120,14 @@ rule work_precision:
         mem_mb=2000,
         runtime=30,
     params:
-        script=lambda wildcards: f"{workflow.basedir}/benchmarks/bench_{wildcards.stage}.py",
-        args=lambda wildcards, output: (
-            f"--out {output.table} --figure {output.pdf}"
-            if wildcards.stage == "forcevolume"
-            else "--out results"
-        ),
+        table_dir=lambda wildcards, output: os.path.dirname(output.table),
+        chart_dir=lambda wildcards, output: os.path.dirname(output.chart),
+        options=lambda wildcards: WORK_PRECISION_OPTIONS[wildcards.stage],
+        config_hash=CONFIG_HASH,
     shell:
-        "NUMBA_NUM_THREADS={threads} python {params.script} --quick {params.args} > {log} 2>&1"
+        "NUMBA_NUM_THREADS={threads} jamming work-precision {wildcards.stage} --quick"
+        " --out {params.table_dir} --figures {params.chart_dir} {params.options}"
+        " --config-hash {params.config_hash} > {log} 2>&1"
 
 
 ALL_TARGETS.extend(

@@ -1,5 +1,5 @@
 # Force-volume stage: V_f (solid angle of the SSS force cone) of every ladder step with
-# Delta Z <= forcevolume.max_delta_z (SCIENCE.md section 4): exact hull/triangulation
+# Delta Z <= forcevolume.max_delta_z (docs/science.md section 4): exact hull/triangulation
 # where cheap, rare-event estimator beyond. Science in jamming.forcevolume; this rule
 # only calls the CLI.
 

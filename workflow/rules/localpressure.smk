@@ -1,6 +1,6 @@
 # Local-pressure stage: for every ladder step of one series, n_clusters clusters (a
 # particle and its m nearest neighbours), their local pressures with one kappa for the
-# whole series, and the seeding particles (SCIENCE.md section 5). Science in
+# whole series, and the seeding particles (docs/science.md section 5). Science in
 # jamming.localpressure; this rule only calls the CLI.
 
 

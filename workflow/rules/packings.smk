@@ -1,5 +1,5 @@
 # Packings stage: one pressure ladder per (d, N, seed): random start, P = P_start, then
-# n_per_decade steps per decade down to Delta Z = 0 and up to P_max (SCIENCE.md section 2).
+# n_per_decade steps per decade down to Delta Z = 0 and up to P_max (docs/science.md section 2).
 # Science in jamming.packings.ladder; this rule only calls the CLI. The job checkpoints every
 # step into <output>.partial/ and a rerun resumes from there.
 
@@ -27,7 +27,7 @@ rule packings:
         plateau_decades=config["packing"]["plateau_decades"],
         config_hash=CONFIG_HASH,
     shell:
-        "NUMBA_NUM_THREADS={threads} jamming ladder --d {wildcards.d} --N {wildcards.N}"
+        "NUMBA_NUM_THREADS={threads} jamming packings --d {wildcards.d} --N {wildcards.N}"
         " --seed {wildcards.seed} --out {output}"
         " --P-start {params.P_start} --P-max {params.P_max} --P-floor {params.P_floor}"
         " --n-per-decade {params.n_per_decade} --P-tolerance {params.P_tolerance}"

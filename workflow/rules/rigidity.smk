@@ -1,6 +1,6 @@
 # Rigidity stage: per ladder step, contacts among stable particles, the rigidity matrix,
 # the Delta Z counting check and the SSS basis where Delta Z <= rigidity.sss_max_delta_z
-# (SCIENCE.md section 3). Science in jamming.rigidity; this rule only calls the CLI.
+# (docs/science.md section 3). Science in jamming.rigidity; this rule only calls the CLI.
 
 
 rule rigidity:

@@ -1,10 +1,10 @@
 # Scaling stage: the fitted constants of every (d, N) with bootstrap errors over series
-# (SCIENCE.md section 6): B, C, gamma, P_c, A, h_f, delta z_c, and the second h_f from
+# (docs/science.md section 6): B, C, gamma, P_c, A, h_f, delta z_c, and the second h_f from
 # matching the force-volume entropy to the integrated angoricity. Science in
 # jamming.scaling; this rule only calls the CLI.
 
 
-# The angoricity fit beside each curve (docs/CONTRACTS.md).
+# The angoricity fit beside each curve (docs/contracts.md).
 ANGORICITY_FITS = [f"results/angoricity/d{d}/N{n}_fit.json" for d, n in SYSTEMS]
 
 

@@ -31,7 +31,14 @@ def run(args) -> int:
     estimate = scene_estimate(load_scene(args.scene))
     print(f"{'stage':<14}{'jobs':>7}{'core-hours':>13}{'requested':>12}")
     for stage, row in estimate.items():
-        print(f"{stage:<14}{row['jobs']:>7.0f}{row['core_hours']:>13.1f}{row['requested_core_hours']:>12.1f}")
-    total = {key: sum(row[key] for row in estimate.values()) for key in ("jobs", "core_hours", "requested_core_hours")}
-    print(f"{'total':<14}{total['jobs']:>7.0f}{total['core_hours']:>13.1f}{total['requested_core_hours']:>12.1f}")
+        print(
+            f"{stage:<14}{row['jobs']:>7.0f}{row['core_hours']:>13.1f}{row['requested_core_hours']:>12.1f}"
+        )
+    total = {
+        key: sum(row[key] for row in estimate.values())
+        for key in ("jobs", "core_hours", "requested_core_hours")
+    }
+    print(
+        f"{'total':<14}{total['jobs']:>7.0f}{total['core_hours']:>13.1f}{total['requested_core_hours']:>12.1f}"
+    )
     return 0

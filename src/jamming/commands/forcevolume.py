@@ -1,8 +1,8 @@
 """``jamming forcevolume``: the force volume V_f of every ladder step of a rigidity series.
 
 Reads a ``rigidity_series`` file (``jamming.rigidity.load_rigidity``), writes the
-``forcevolume_series`` CSV of docs/CONTRACTS.md. Argument checks only; the work is in
-``jamming.forcevolume``.
+``forcevolume_series`` CSV of docs/contracts.md. Argument checks only; the work is in
+``jamming.forcevolume.series``. Defaults come from the config schema.
 """
 
 from __future__ import annotations
@@ -10,6 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from jamming.commands import add_config_hash
+from jamming.config import default
+
+# jamming.forcevolume.METHODS, spelt out so that building the parser imports no science
+METHODS = ("auto", "exact", "montecarlo", "rare_event")
 
 
 def register(subparsers) -> None:
@@ -24,45 +28,102 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("rigidity", type=Path, help="input rigidity_series HDF5 (results/rigidity/...)")
-    p.add_argument("output", type=Path, help="output forcevolume_series CSV (results/forcevolume/...)")
-    p.add_argument("--max-delta-z", type=int, default=40, help="largest Delta Z to compute (default 40)")
     p.add_argument(
-        "--method", choices=["auto", "exact", "montecarlo", "rare_event"], default="auto",
-        help="estimator (default auto)",
+        "output", type=Path, help="output forcevolume_series CSV (results/forcevolume/...)"
     )
     p.add_argument(
-        "--exact-max-delta-z", type=int, default=6,
-        help="largest Delta Z for which auto tries the exact method (default 6)",
+        "--max-delta-z",
+        type=int,
+        default=default("forcevolume.max_delta_z"),
+        help="largest Delta Z to compute (default %(default)s)",
     )
-    p.add_argument("--exact-time-budget", type=float, default=120.0,
-                   help="seconds the exact method may take per step before it is refused (default 120)")
-    p.add_argument("--n-runs", type=int, default=4, help="independent rare-event runs (default 4)")
-    p.add_argument("--n-particles", type=int, default=1000, help="particles per rare-event run (default 1000)")
-    p.add_argument("--no-resume", action="store_true", help="ignore a partial file of an earlier run")
+    p.add_argument(
+        "--method",
+        choices=list(METHODS),
+        default=default("forcevolume.method"),
+        help="estimator (default %(default)s)",
+    )
+    p.add_argument(
+        "--exact-max-delta-z",
+        type=int,
+        default=default("forcevolume.exact_max_delta_z"),
+        help="largest Delta Z for which auto tries the exact method (default %(default)s)",
+    )
+    p.add_argument(
+        "--exact-time-budget",
+        type=float,
+        default=float(default("forcevolume.exact_time_budget")),
+        help="seconds the exact method may take per step before it is refused (default %(default)s)",
+    )
+    p.add_argument(
+        "--n-runs",
+        type=int,
+        default=default("forcevolume.n_runs"),
+        help="independent rare-event runs (default %(default)s)",
+    )
+    p.add_argument(
+        "--n-particles",
+        type=int,
+        default=default("forcevolume.n_particles"),
+        help="particles per rare-event run (default %(default)s)",
+    )
+    p.add_argument(
+        "--no-resume",
+        action="store_true",
+        help="start afresh instead of resuming the saved steps of an earlier run (<output>.partial/)",
+    )
     add_config_hash(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the series (random streams and provenance)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the series (random streams and provenance); default: the rigidity file's",
+    )
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from jamming.forcevolume import SeriesSettings, forcevolume_series, rigidity_steps
+    from jamming.forcevolume.series import (
+        SeriesSettings,
+        forcevolume_series,
+        rigidity_steps,
+        source_identity,
+    )
     from jamming.io import provenance
 
-    settings = SeriesSettings(
-        max_delta_z=args.max_delta_z, method=args.method, exact_max_delta_z=args.exact_max_delta_z,
-        n_runs=args.n_runs, n_particles=args.n_particles, exact_time_budget=args.exact_time_budget,
-        seed=args.seed,
-    )
     if not args.rigidity.exists():
         raise ValueError(f"{args.rigidity}: no such rigidity series file")
     from jamming.rigidity import load_rigidity
 
     series = load_rigidity(args.rigidity)
-    record = provenance(args.config_hash, args.seed, source=str(args.rigidity), **{
-        f"forcevolume_{key}": value for key, value in vars(settings).items()})
-    frame = forcevolume_series(
-        rigidity_steps(series), args.output, record, settings,
-        resume=not args.no_resume, log=lambda line: print(line, flush=True),
+    series_seed = series.attrs.get("seed")
+    seed = int(series_seed) if args.seed is None and series_seed is not None else args.seed
+    if seed is None:
+        raise ValueError(f"{args.rigidity}: no seed attribute; pass --seed")
+    if series_seed is not None and int(series_seed) != seed:
+        raise ValueError(
+            f"--seed {seed} differs from the seed {int(series_seed)} of {args.rigidity}"
+        )
+    settings = SeriesSettings(
+        max_delta_z=args.max_delta_z,
+        method=args.method,
+        exact_max_delta_z=args.exact_max_delta_z,
+        n_runs=args.n_runs,
+        n_particles=args.n_particles,
+        exact_time_budget=args.exact_time_budget,
+        seed=seed,
     )
-    print(f"wrote {args.output} ({len(frame)} steps)")
+    source = source_identity(args.rigidity)
+    record = provenance(args.config_hash, seed, source=str(args.rigidity), **source)
+    result = forcevolume_series(
+        rigidity_steps(series),
+        args.output,
+        record,
+        settings,
+        series.attrs,
+        source=source,
+        resume=not args.no_resume,
+        log=lambda line: print(line, flush=True),
+    )
+    print(f"wrote {args.output} ({len(result.table)} steps)")
     return 0

@@ -1,8 +1,9 @@
-"""``jamming rigidity``: rigidity, counting and SSS basis of every step of a packing series.
+"""``jamming rigidity``: rigidity, counting and SSS basis of every step of a packings series.
 
-Reads a ``packing_series`` file (``jamming.packings.ladder.load_series``), writes the
-``rigidity_series`` file of docs/CONTRACTS.md. Argument checks only; the work is in
-``jamming.rigidity``.
+Reads a packings series file (``jamming.packings.series.load_series``), writes the
+``rigidity_series`` file of docs/contracts.md. Argument checks only; the work is in
+``jamming.rigidity``. Defaults of config keys come from the schema
+(``jamming.config.default``).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from jamming.commands import add_config_hash
+from jamming.config import default
 
 
 def register(subparsers) -> None:
@@ -17,22 +19,32 @@ def register(subparsers) -> None:
         "rigidity",
         help="rigidity matrix, Delta Z counting and SSS basis of each ladder step",
         description=(
-            "For every ladder step of a packing series: contacts among stable particles, the"
+            "For every ladder step of a packings series: contacts among stable particles, the"
             " rigidity matrix R, the check N_contact - rank(R) = Delta Z + 1, and an orthonormal"
             " basis of the states of self stress where Delta Z <= --sss-max-delta-z."
         ),
     )
-    p.add_argument("packings", type=Path, help="input packing_series HDF5 (results/packings/...)")
+    p.add_argument("packings", type=Path, help="input packings series HDF5 (results/packings/...)")
     p.add_argument("output", type=Path, help="output rigidity_series HDF5 (results/rigidity/...)")
     p.add_argument(
-        "--sss-max-delta-z", type=int, default=40,
-        help="store the SSS basis only for steps with Delta Z up to this (default 40)",
+        "--sss-max-delta-z",
+        type=int,
+        default=default("rigidity.sss_max_delta_z"),
+        help="store the SSS basis only for steps with Delta Z up to this"
+        " (default %(default)s: config key rigidity.sss_max_delta_z)",
     )
     p.add_argument(
-        "--method", choices=["auto", "dense", "sparse"], default="auto",
+        "--method",
+        choices=["auto", "dense", "sparse"],
+        default="auto",
         help="dense SVD, sparse factorisation, or auto (dense for small R; default)",
     )
-    p.add_argument("--no-resume", action="store_true", help="ignore a partial file of an earlier run")
+    p.add_argument(
+        "--no-resume",
+        action="store_true",
+        help="start afresh: remove the steps an earlier run saved in <output>.partial/"
+        " (by default they are resumed, and refused if their settings differ)",
+    )
     add_config_hash(p)
     p.add_argument("--seed", type=int, default=None, help="seed of the series (provenance)")
     p.set_defaults(func=run)
@@ -45,17 +57,25 @@ def run(args) -> int:
     if args.sss_max_delta_z < 0:
         raise ValueError(f"--sss-max-delta-z must be >= 0, got {args.sss_max_delta_z}")
     if not args.packings.exists():
-        raise ValueError(f"{args.packings}: no such packing series file")
-    from jamming.packings.ladder import load_series
+        raise ValueError(f"{args.packings}: no such packings series file")
+    from jamming.packings.series import load_series
 
     series = load_series(args.packings)
     record = provenance(
-        args.config_hash, args.seed, source=str(args.packings),
-        sss_max_delta_z=int(args.sss_max_delta_z), method=args.method,
+        args.config_hash,
+        args.seed,
+        source=str(args.packings),
+        sss_max_delta_z=int(args.sss_max_delta_z),
+        method=args.method,
     )
     analyze_series(
-        series, args.output, record, args.sss_max_delta_z, method=args.method,
-        resume=not args.no_resume, log=lambda line: print(line, flush=True),
+        series,
+        args.output,
+        record,
+        args.sss_max_delta_z,
+        method=args.method,
+        resume=not args.no_resume,
+        log=lambda line: print(line, flush=True),
     )
     print(f"wrote {args.output}")
     return 0

@@ -9,8 +9,8 @@ Reads the rigidity series, ``summary.csv`` and the scaling diagnostics; fits not
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 import pandas as pd
@@ -29,7 +29,17 @@ def plot_collapse(ladders: pd.DataFrame, summary: pd.DataFrame, min_pn2: float):
         inside = rows["P"].to_numpy() * N**2 >= min_pn2
         c, m = style.color(d), style.marker(N)
         ax.scatter(x[inside], y[inside], s=5, marker=m, color=c, lw=0, alpha=0.8, zorder=2)
-        ax.scatter(x[~inside], y[~inside], s=5, marker=m, facecolor="none", edgecolor=c, lw=0.4, alpha=0.8, zorder=2)
+        ax.scatter(
+            x[~inside],
+            y[~inside],
+            s=5,
+            marker=m,
+            facecolor="none",
+            edgecolor=c,
+            lw=0.4,
+            alpha=0.8,
+            zorder=2,
+        )
     if not ladders.empty:
         xs = np.sqrt(np.logspace(np.log10(ladders["P"].min()), np.log10(ladders["P"].max()), 50))
         for d, rows in summary.groupby("d"):
@@ -41,23 +51,31 @@ def plot_collapse(ladders: pd.DataFrame, summary: pd.DataFrame, min_pn2: float):
     ax.set_xlabel(r"$\sqrt{P}$")
     ax.set_ylabel(r"$\Delta Z / N$")
     handles, _ = ax.get_legend_handles_labels()
-    n_handles = [h for h in style.legend_handles(zip(summary["d"], summary["N"])) if h.get_label().startswith("$N")]
-    ax.legend(handles=handles + n_handles, frameon=False,
-              loc="upper left", ncol=2)
+    n_handles = [
+        h
+        for h in style.legend_handles(zip(summary["d"], summary["N"]))
+        if h.get_label().startswith("$N")
+    ]
+    ax.legend(handles=handles + n_handles, frameon=False, loc="upper left", ncol=2)
     ax.set_title(rf"fit range $PN^2 \geq {min_pn2:g}$ (filled)", loc="right", fontsize=6.5)
     return fig
 
 
-def make(rigidity_paths: Iterable[str | Path], summary_path, fits_path, out_stem, formats=("pdf", "png")):
-    from jamming.io import read_json
-    from jamming.scaling import FITS_KIND, load_summary, parse_system_path, read_ladder
+#: The ``jamming figure`` options this figure reads (files) and takes (settings).
+INPUTS = ("rigidity", "summary", "fits")
+SETTINGS = ()
+
+
+def make(rigidity: Iterable[str | Path], summary, fits, out_stem, formats=("pdf", "png")):
+    """Read the rigidity series (d, N, seed from their attributes), the summary and the fit range."""
+    from jamming.scaling import load_fits, load_summary, read_ladder
 
     frames = []
-    for path in rigidity_paths:
-        d, N, seed = parse_system_path(path)
-        frames.append(read_ladder(path).assign(d=d, N=N, series=seed))
+    for path in rigidity:
+        series = read_ladder(path)
+        frames.append(series.table.assign(d=series.d, N=series.N, series=series.seed))
     if not frames:
         raise ValueError("no rigidity series given")
-    min_pn2 = float(read_json(fits_path, FITS_KIND)["options"]["min_pn2"])
-    fig = plot_collapse(pd.concat(frames, ignore_index=True), load_summary(summary_path), min_pn2)
+    min_pn2 = float(load_fits(fits).record["options"]["min_pn2"])
+    fig = plot_collapse(pd.concat(frames, ignore_index=True), load_summary(summary).table, min_pn2)
     return style.save(fig, out_stem, formats)

@@ -4,7 +4,7 @@ Both minus ln P (common to both, so the comparison is visible): the line is
 S_ang(P) + c - ln P, the integral of the scaled measured angoricity; filled points are
 S_fv - ln P = ln V_f - Delta Z ln h_f with the fitted h_f_entropy (mean over series per
 ladder step); open points use h_f from P_c instead (each with its own constant c).
-Definitions: README.md ("Fitted constants, figures and the report") and ``jamming.scaling``.
+Definitions: docs/science.md section 6 and ``jamming.scaling``.
 
 Reads ``entropy_comparison.csv`` and ``summary.csv`` of the scaling stage; fits nothing.
 """
@@ -30,8 +30,15 @@ def _zoom_to_force_volumes(ax, ang: pd.DataFrame, points: pd.DataFrame) -> None:
     lo, hi = points["P"].min() / 1.5, points["P"].max() * 1.5
     ax.set_xlim(lo, hi)
     inside = ang[(ang["P"] >= lo) & (ang["P"] <= hi)]
-    values = np.concatenate([inside["S_minus_lnP"].to_numpy(float), points["S_minus_lnP"].to_numpy(float)])
-    errors = np.concatenate([np.nan_to_num(inside["S_err"].to_numpy(float)), np.nan_to_num(points["S_err"].to_numpy(float))])
+    values = np.concatenate(
+        [inside["S_minus_lnP"].to_numpy(float), points["S_minus_lnP"].to_numpy(float)]
+    )
+    errors = np.concatenate(
+        [
+            np.nan_to_num(inside["S_err"].to_numpy(float)),
+            np.nan_to_num(points["S_err"].to_numpy(float)),
+        ]
+    )
     finite = np.isfinite(values)
     if finite.any():
         low = np.min(values[finite] - errors[finite])
@@ -43,7 +50,9 @@ def _zoom_to_force_volumes(ax, ang: pd.DataFrame, points: pd.DataFrame) -> None:
 def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
     systems = sorted({(int(d), int(n)) for d, n in zip(curves["d"], curves["N"])})
     if not systems:
-        raise ValueError("no entropy curves to plot (the scaling stage found no angoricity/force-volume overlap)")
+        raise ValueError(
+            "no entropy curves to plot (the scaling stage found no angoricity/force-volume overlap)"
+        )
     ncol = min(2, len(systems))
     nrow = math.ceil(len(systems) / ncol)
     fig = style.figure(style.COLUMN if ncol == 1 else style.PAGE * 0.75, 1.9 * nrow + 0.2)
@@ -55,7 +64,9 @@ def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
         ang = mine[mine["source"] == "angoricity"].sort_values("P")
         ax.plot(ang["P"], ang["S_minus_lnP"], color="black", lw=0.9, label=r"$\int \alpha/A\,dP$")
         err = np.nan_to_num(ang["S_err"].to_numpy(dtype=float))
-        ax.fill_between(ang["P"], ang["S_minus_lnP"] - err, ang["S_minus_lnP"] + err, color="0.8", lw=0)
+        ax.fill_between(
+            ang["P"], ang["S_minus_lnP"] - err, ang["S_minus_lnP"] + err, color="0.8", lw=0
+        )
         hfe = float(row["h_f_entropy"].iloc[0]) if not row.empty else math.nan
         hfp = float(row["h_f"].iloc[0]) if not row.empty else math.nan
         for source, face, label in (
@@ -65,21 +76,37 @@ def plot_entropy(curves: pd.DataFrame, summary: pd.DataFrame):
             pts = mine[mine["source"] == source]
             if pts.empty:
                 continue
-            ax.errorbar(pts["P"], pts["S_minus_lnP"], yerr=np.nan_to_num(pts["S_err"].to_numpy(dtype=float)),
-                        ls="", marker=style.marker(N), ms=3, color=c, mfc=face, mew=0.6, elinewidth=0.5, label=label)
+            ax.errorbar(
+                pts["P"],
+                pts["S_minus_lnP"],
+                yerr=np.nan_to_num(pts["S_err"].to_numpy(dtype=float)),
+                ls="",
+                marker=style.marker(N),
+                ms=3,
+                color=c,
+                mfc=face,
+                mew=0.6,
+                elinewidth=0.5,
+                label=label,
+            )
         ax.set_xscale("log")
         _zoom_to_force_volumes(ax, ang, mine[mine["source"] != "angoricity"])
         ax.set_title(f"$d={d}$, $N={N}$", loc="left")
         ax.set_xlabel("$P$")
         ax.set_ylabel(r"$S - \ln P$")
         ax.legend(frameon=False, loc="best", fontsize="small")
-    for ax in axes[len(systems):]:
+    for ax in axes[len(systems) :]:
         ax.set_visible(False)
     return fig
 
 
-def make(entropy_path, summary_path, out_stem, formats=("pdf", "png")):
+#: The ``jamming figure`` options this figure reads (files) and takes (settings).
+INPUTS = ("entropy", "summary")
+SETTINGS = ()
+
+
+def make(entropy, summary, out_stem, formats=("pdf", "png")):
     from jamming.scaling import load_entropy_curves, load_summary
 
-    fig = plot_entropy(load_entropy_curves(entropy_path), load_summary(summary_path))
+    fig = plot_entropy(load_entropy_curves(entropy).table, load_summary(summary).table)
     return style.save(fig, out_stem, formats)

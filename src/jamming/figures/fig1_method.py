@@ -50,7 +50,9 @@ def allowed_wedge(F: np.ndarray, rtol: float = 1e-9) -> Wedge:
         raise ValueError("the SSS basis is zero")
     psi = np.arctan2(F[:, 1], F[:, 0])
     cand_q = np.repeat(np.arange(F.shape[0]), 2)
-    cand_phi = np.concatenate([psi[:, None] + math.pi / 2, psi[:, None] - math.pi / 2], axis=1).ravel()
+    cand_phi = np.concatenate(
+        [psi[:, None] + math.pi / 2, psi[:, None] - math.pi / 2], axis=1
+    ).ravel()
     lam = np.stack([np.cos(cand_phi), np.sin(cand_phi)], axis=1)
     ok = np.all(F @ lam.T >= -rtol * scale, axis=0) & (norms[cand_q] > rtol * scale)
     if not ok.any():
@@ -71,7 +73,9 @@ def _canonical_signs(F: np.ndarray) -> np.ndarray:
     return F * signs
 
 
-def draw_network(ax, positions, diameters, box_length, pairs, forces, stable=None, zero_rtol=1e-9, title=None):
+def draw_network(
+    ax, positions, diameters, box_length, pairs, forces, stable=None, zero_rtol=1e-9, title=None
+):
     """Particles and contact forces in the periodic box; compressive black, tensile red."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
@@ -87,7 +91,11 @@ def draw_network(ax, positions, diameters, box_length, pairs, forces, stable=Non
                 cc = c + (sx, sy)
                 r = dia / 2
                 if -r < cc[0] < L + r and -r < cc[1] < L + r:
-                    ax.add_patch(Circle(cc, r, fc="0.93" if stable[i] else "white", ec="0.55", lw=0.4, zorder=1))
+                    ax.add_patch(
+                        Circle(
+                            cc, r, fc="0.93" if stable[i] else "white", ec="0.55", lw=0.4, zorder=1
+                        )
+                    )
     segs, widths, colors, zeros = [], [], [], []
     for (i, j), f in zip(pairs, forces):
         r = x[j] - x[i]
@@ -102,9 +110,15 @@ def draw_network(ax, positions, diameters, box_length, pairs, forces, stable=Non
             segs.append((a, b))
             widths.append(0.3 + 2.7 * abs(f) / fmax)
             colors.append("black" if f > 0 else "#d62728")
-    ax.add_collection(LineCollection(segs, linewidths=widths, colors=colors, capstyle="round", zorder=2))
+    ax.add_collection(
+        LineCollection(segs, linewidths=widths, colors=colors, capstyle="round", zorder=2)
+    )
     if zeros:
-        ax.add_collection(LineCollection(zeros, linewidths=0.8, colors="#1f77b4", linestyles=(0, (1.5, 1.5)), zorder=2))
+        ax.add_collection(
+            LineCollection(
+                zeros, linewidths=0.8, colors="#1f77b4", linestyles=(0, (1.5, 1.5)), zorder=2
+            )
+        )
     ax.set_xlim(0, L)
     ax.set_ylim(0, L)
     ax.set_aspect("equal")
@@ -124,9 +138,26 @@ def draw_wedge(ax, F, wedge: Wedge):
     t_hi = np.array([-wedge.lam_high[1], wedge.lam_high[0]])
     a_lo, a_hi = (math.degrees(math.atan2(t[1], t[0])) for t in (t_lo, t_hi))
     for shift in (0.0, 180.0):
-        ax.add_patch(WedgePatch((0, 0), ext * 1.5, a_lo + shift, a_hi + shift, fc="#e6a700", alpha=0.25, ec="none", zorder=0))
+        ax.add_patch(
+            WedgePatch(
+                (0, 0),
+                ext * 1.5,
+                a_lo + shift,
+                a_hi + shift,
+                fc="#e6a700",
+                alpha=0.25,
+                ec="none",
+                zorder=0,
+            )
+        )
     for t in (t_lo, t_hi):
-        ax.plot([-2 * ext * t[0], 2 * ext * t[0]], [-2 * ext * t[1], 2 * ext * t[1]], color="#e6a700", lw=0.9, zorder=1)
+        ax.plot(
+            [-2 * ext * t[0], 2 * ext * t[0]],
+            [-2 * ext * t[1], 2 * ext * t[1]],
+            color="#e6a700",
+            lw=0.9,
+            zorder=1,
+        )
     ax.scatter(F[:, 0], F[:, 1], s=9, color="black", zorder=3)
     for q in (wedge.zero_low, wedge.zero_high):
         ax.scatter(F[q, 0], F[q, 1], s=30, facecolor="none", edgecolor="#1f77b4", lw=1.0, zorder=4)
@@ -134,8 +165,14 @@ def draw_wedge(ax, F, wedge: Wedge):
     mid = 0.5 * (math.radians(a_lo) + math.radians(a_hi))
     spots = [0.7 * ext * np.array([math.cos(a), math.sin(a)]) for a in (mid, mid + math.pi)]
     spot = max(spots, key=lambda p: np.min(np.hypot(F[:, 0] - p[0], F[:, 1] - p[1])))
-    ax.annotate(rf"$\theta = {wedge.theta:.3f}$", spot, ha="center", va="center", fontsize=8,
-                bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5))
+    ax.annotate(
+        rf"$\theta = {wedge.theta:.3f}$",
+        spot,
+        ha="center",
+        va="center",
+        fontsize=8,
+        bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5),
+    )
     ax.axhline(0, color="0.7", lw=0.4, zorder=0)
     ax.axvline(0, color="0.7", lw=0.4, zorder=0)
     ax.set_xlim(-ext, ext)
@@ -151,16 +188,22 @@ def plot_method(positions, diameters, box_length, pairs, F, stable=None):
     wedge = allowed_wedge(F)
     fig = style.figure(style.PAGE, 3.3)
     grid = fig.add_gridspec(2, 3, width_ratios=[1, 1.6, 1])
-    net = dict(positions=positions, diameters=diameters, box_length=box_length, pairs=pairs, stable=stable)
+    net = dict(
+        positions=positions, diameters=diameters, box_length=box_length, pairs=pairs, stable=stable
+    )
     draw_network(fig.add_subplot(grid[0, 0]), forces=F[:, 0], title=r"$F_1$", **net)
     draw_network(fig.add_subplot(grid[1, 0]), forces=F[:, 1], title=r"$F_2$", **net)
     draw_wedge(fig.add_subplot(grid[:, 1]), F, wedge)
-    for row, (lam, q) in enumerate(((wedge.lam_low, wedge.zero_low), (wedge.lam_high, wedge.zero_high))):
+    for row, (lam, q) in enumerate(
+        ((wedge.lam_low, wedge.zero_low), (wedge.lam_high, wedge.zero_high))
+    ):
         f = F @ lam
         f[q] = 0.0  # exactly zero by construction; round-off would draw a hairline
         draw_network(
-            fig.add_subplot(grid[row, 2]), forces=f,
-            title=rf"${lam[0]:+.2f}F_1 {lam[1]:+.2f}F_2$", **net,
+            fig.add_subplot(grid[row, 2]),
+            forces=f,
+            title=rf"${lam[0]:+.2f}F_1 {lam[1]:+.2f}F_2$",
+            **net,
         )
     return fig, wedge
 
@@ -177,23 +220,30 @@ def pick_step(table) -> int:
     return int(rows.sort_values("P").iloc[-1]["k"])
 
 
-def make(packing_path: str | Path, out_stem: str | Path, formats=("pdf", "png")):
+#: The ``jamming figure`` options this figure reads (files) and takes (settings).
+INPUTS = ("packing",)
+SETTINGS = ()
+
+
+def make(packing: str | Path, out_stem: str | Path, formats=("pdf", "png")):
     """Read the Figure 1 series, compute the two SSS of its Delta Z = 1 step, draw, save."""
-    from jamming.packings.ladder import load_series
+    from jamming.packings import load_series
     from jamming.rigidity import analyze
 
-    series = load_series(packing_path)
-    d = int(series.attrs.get("d", 2))
-    if d != 2:
-        raise ValueError(f"{packing_path}: Figure 1 needs a 2D series, got d={d}")
+    series = load_series(packing)
+    d = series.attrs.get("d")
+    if d is None or int(d) != 2:
+        raise ValueError(f"{packing}: Figure 1 needs a 2D packing series, the file records d={d}")
     k = pick_step(series.table)
     positions, diameters, box_length = series.packing(k)
     result = analyze(positions, diameters, box_length, basis=True, method="dense")
     if result.delta_z != 1 or result.sss is None or result.sss.shape[1] != 2:
         raise ValueError(
-            f"{packing_path} step k={k}: the rigidity analysis gives Delta Z = {result.delta_z}"
+            f"{packing} step k={k}: the rigidity analysis gives Delta Z = {result.delta_z}"
             f" (flag: {result.flag or 'none'}), expected Delta Z = 1 with a 2-column SSS basis"
         )
-    fig, wedge = plot_method(positions, diameters, box_length, result.contacts, result.sss, result.stable)
+    fig, wedge = plot_method(
+        positions, diameters, box_length, result.contacts, result.sss, result.stable
+    )
     paths = style.save(fig, out_stem, formats)
     return paths, wedge

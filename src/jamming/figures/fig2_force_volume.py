@@ -10,31 +10,16 @@ Reads the force-volume series of the main system and ``summary.csv``; fits nothi
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 import pandas as pd
 
 from jamming.figures import style
+from jamming.figures.insets import inset_vs_n
 
 LOG10E = 1.0 / math.log(10.0)
-
-
-def _inset_vs_n(ax, summary: pd.DataFrame, col: str, err: str, label: str, log: bool):
-    """One quantity of the summary table against N, colour by d, marker by N."""
-    for d, rows in summary.groupby("d"):
-        rows = rows.sort_values("N")
-        ax.plot(rows["N"], rows[col], color=style.color(d), lw=0.6, zorder=1)
-        for _, r in rows.iterrows():
-            e = r[err] if np.isfinite(r[err]) else 0.0
-            ax.errorbar(r["N"], r[col], yerr=e, color=style.color(d), marker=style.marker(r["N"]),
-                        ms=3, lw=0.6, ls="", zorder=2)
-    style.n_axis(ax, summary["N"], fontsize=5.5)
-    style.padded_limits(ax, list(summary[col]), log)
-    ax.set_xlabel("$N$", fontsize=6, labelpad=0)
-    ax.set_ylabel(label, fontsize=6, labelpad=1)
-    ax.tick_params(labelsize=5.5, pad=1)
 
 
 def plot_force_volume(fv: pd.DataFrame, d: int, N: int, summary: pd.DataFrame):
@@ -57,35 +42,54 @@ def plot_force_volume(fv: pd.DataFrame, d: int, N: int, summary: pd.DataFrame):
         if v.size <= 1 or np.ptp(v) == 0:
             ax.scatter([x] * v.size, v, s=6, color=style.color(d), zorder=2)
     med = np.array([np.median(v) for v in values])
-    ax.scatter(dz, med, s=12, facecolor="white", edgecolor="black", lw=0.5, zorder=3, label="median")
+    ax.scatter(
+        dz, med, s=12, facecolor="white", edgecolor="black", lw=0.5, zorder=3, label="median"
+    )
     row = summary[(summary["d"] == d) & (summary["N"] == N)]
     if not row.empty and np.isfinite(row["gamma"].iloc[0]):
         g, c = float(row["gamma"].iloc[0]), float(row["C"].iloc[0])
         x = np.linspace(0, dz.max() if dz.size else 1, 100)
-        ax.plot(x, (math.log(c) + x * math.log(g)) * LOG10E, color="black", lw=0.9, zorder=2,
-                label=rf"$C\gamma^{{\Delta Z}}$, $\gamma={g:.3g}$, $C={c:.2g}$")
+        ax.plot(
+            x,
+            (math.log(c) + x * math.log(g)) * LOG10E,
+            color="black",
+            lw=0.9,
+            zorder=2,
+            label=rf"$C\gamma^{{\Delta Z}}$, $\gamma={g:.3g}$, $C={c:.2g}$",
+        )
     ax.set_xlabel(r"$\Delta Z$")
     ax.set_ylabel(r"$\log_{10} V_f$")
     ax.set_title(f"$d={d}$, $N={N}$", loc="left")
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 0.0), frameon=False)
     if len(summary) > 0:
         ins = ax.inset_axes([0.13, 0.3, 0.3, 0.27])
-        _inset_vs_n(ins, summary, "gamma", "gamma_err", r"$\gamma$", log=True)
+        inset_vs_n(ins, summary, "gamma", "gamma_err", r"$\gamma$", log=True)
         ins2 = ax.inset_axes([0.66, 0.66, 0.3, 0.27])
-        _inset_vs_n(ins2, summary, "C", "C_err", "$C$", log=False)
+        inset_vs_n(ins2, summary, "C", "C_err", "$C$", log=False)
     return fig
 
 
-def make(forcevolume_paths: Iterable[str | Path], summary_path, d: int, N: int, out_stem, formats=("pdf", "png")):
-    """Read the main system's force volumes and the summary table; draw and save."""
-    from jamming.scaling import load_summary, parse_system_path, read_forcevolume
+#: The ``jamming figure`` options this figure reads (files) and takes (settings).
+INPUTS = ("forcevolume", "summary")
+SETTINGS = ("d", "N")
+
+
+def make(
+    forcevolume: Iterable[str | Path], summary, d: int, N: int, out_stem, formats=("pdf", "png")
+):
+    """Read the main system's force volumes and the summary table; draw and save.
+
+    Series of other systems among ``forcevolume`` (by the d, N their files record) are
+    left out.
+    """
+    from jamming.scaling import load_summary, read_forcevolume
 
     frames = []
-    for path in forcevolume_paths:
-        pd_, pn, _ = parse_system_path(path)
-        if (pd_, pn) == (d, N):
-            frames.append(read_forcevolume(path))
+    for path in forcevolume:
+        series = read_forcevolume(path)
+        if (series.d, series.N) == (d, N):
+            frames.append(series.table)
     if not frames:
         raise ValueError(f"no force-volume series of the main system d={d}, N={N} among the inputs")
-    fig = plot_force_volume(pd.concat(frames, ignore_index=True), d, N, load_summary(summary_path))
+    fig = plot_force_volume(pd.concat(frames, ignore_index=True), d, N, load_summary(summary).table)
     return style.save(fig, out_stem, formats)

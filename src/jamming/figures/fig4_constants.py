@@ -21,11 +21,28 @@ def _series(ax, summary, col, err, open_=False, offset=1.0):
         if not ok.any():
             continue
         c = style.color(d)
-        ax.plot(rows["N"][ok] * offset, rows[col][ok], color=c, lw=0.6, ls=":" if open_ else "-", zorder=1)
+        ax.plot(
+            rows["N"][ok] * offset,
+            rows[col][ok],
+            color=c,
+            lw=0.6,
+            ls=":" if open_ else "-",
+            zorder=1,
+        )
         for _, r in rows[ok].iterrows():
             e = r[err] if np.isfinite(r[err]) else 0.0
-            ax.errorbar(r["N"] * offset, r[col], yerr=e, ls="", marker=style.marker(r["N"]), color=c,
-                        mfc="none" if open_ else c, mew=0.7, elinewidth=0.6, zorder=2)
+            ax.errorbar(
+                r["N"] * offset,
+                r[col],
+                yerr=e,
+                ls="",
+                marker=style.marker(r["N"]),
+                color=c,
+                mfc="none" if open_ else c,
+                mew=0.7,
+                elinewidth=0.6,
+                zorder=2,
+            )
 
 
 def plot_constants(summary: pd.DataFrame):
@@ -45,14 +62,22 @@ def plot_constants(summary: pd.DataFrame):
     handles = style.legend_handles(zip(summary["d"], summary["N"]))
     up.legend(handles=handles, frameon=False, ncol=2, loc="best")
     low.legend(
-        handles=[Line2D([], [], marker="o", color="0.3", ls="-", label=r"from $P_c$"),
-                 Line2D([], [], marker="o", color="0.3", mfc="none", ls=":", label="from entropy match")],
-        frameon=False, loc="best",
+        handles=[
+            Line2D([], [], marker="o", color="0.3", ls="-", label=r"from $P_c$"),
+            Line2D([], [], marker="o", color="0.3", mfc="none", ls=":", label="from entropy match"),
+        ],
+        frameon=False,
+        loc="best",
     )
     return fig
 
 
-def make(summary_path, out_stem, formats=("pdf", "png")):
+#: The ``jamming figure`` options this figure reads (files) and takes (settings).
+INPUTS = ("summary",)
+SETTINGS = ()
+
+
+def make(summary, out_stem, formats=("pdf", "png")):
     from jamming.scaling import load_summary
 
-    return style.save(plot_constants(load_summary(summary_path)), out_stem, formats)
+    return style.save(plot_constants(load_summary(summary).table), out_stem, formats)

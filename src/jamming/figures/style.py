@@ -10,8 +10,8 @@ This module must not read results files or compute anything.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import matplotlib
 
@@ -21,10 +21,29 @@ import matplotlib.pyplot as plt  # noqa: E402
 COLUMN = 3.4  # inches, one column of a two-column page
 PAGE = 7.0  # inches, full page width
 
-COLORS = {2: "#d62728", 3: "#e6a700", 4: "#7b3fa0", 5: "#2ca02c", 6: "#1f77b4", 7: "#8c564b", 8: "#7f7f7f"}
+COLORS = {
+    2: "#d62728",
+    3: "#e6a700",
+    4: "#7b3fa0",
+    5: "#2ca02c",
+    6: "#1f77b4",
+    7: "#8c564b",
+    8: "#7f7f7f",
+}
 MARKERS = {256: "o", 1024: "s", 4096: "^"}
 # Other N, by log2 N, so that a scene's own sizes stay distinguishable and stable.
-_EXTRA_MARKERS = {4: "x", 5: "P", 6: "X", 7: "v", 9: "D", 11: "p", 13: "h", 14: "*", 15: "<", 16: ">"}
+_EXTRA_MARKERS = {
+    4: "x",
+    5: "P",
+    6: "X",
+    7: "v",
+    9: "D",
+    11: "p",
+    13: "h",
+    14: "*",
+    15: "<",
+    16: ">",
+}
 
 RC = {
     "font.size": 8,
@@ -105,7 +124,7 @@ def padded_limits(ax, values, log: bool) -> None:
         ax.set_yscale("log")
         lo = 10.0 ** np.floor(np.log10(v.min()) - 1e-9)
         hi = 10.0 ** np.ceil(np.log10(v.max()) + 1e-9)
-        if hi / lo < 10.0 ** 1.01:
+        if hi / lo < 10.0**1.01:
             hi = lo * 10.0
         ax.set_ylim(lo, hi)
         ax.yaxis.set_major_formatter(LogFormatterSciNotation())

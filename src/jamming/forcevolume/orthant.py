@@ -8,9 +8,9 @@ restrictions: simulation and estimation via minimax tilting", JRSS-B 79 (2017) 1
 invertible is the orthant probability of ``Sigma = A A^T``.
 
 Why not ``scipy.stats.multivariate_normal.cdf``: in scipy 1.17 its tolerance is an
-absolute error, so it is wrong by orders of magnitude at P ~ 1e-20 (measured in
-the force-volume methods study summarised in README.md (Force volume), table 2e). Minimax tilting has vanishing
-relative error and gives a deterministic upper bound ``exp(psi*)`` on P for free.
+absolute error, so it is wrong by orders of magnitude at P ~ 1e-20 (measured:
+docs/science.md section 8). Minimax tilting has vanishing relative error and gives a
+deterministic upper bound ``exp(psi*)`` on P for free.
 
 Everything is in log space (P = e^-368 for the Weyl chamber A_100 is routine).
 This module must not know about packings, cones or solid angles: it only integrates a
@@ -19,32 +19,53 @@ Gaussian over a box.
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize, special
 
+from jamming.estimate import Estimate
+
 _LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 
 
-@dataclass(frozen=True)
-class OrthantResult:
-    """Estimate of log Prob(l <= X <= u), X ~ N(0, Sigma).
+@dataclass(kw_only=True)
+class OrthantResult(Estimate):
+    """Estimate of P = Prob(l <= X <= u), X ~ N(0, Sigma), kept in log space.
 
-    ``rel_stderr`` is the relative standard error of P (= standard error of log P to
-    first order); ``log_upper_bound`` is Botev's deterministic bound psi* >= log P,
-    valid when ``converged``. ``converged`` is False when the saddle-point solve failed
-    or an importance weight exceeded the bound (then the estimate is not trustworthy).
+    - ``value``: P (underflows to 0 long before ``log_p`` does: use ``log_p``);
+      ``stderr``: its one-sigma standard error (= ``value * log_stderr``).
+    - ``log_p``: log P; ``log_stderr``: the relative standard error of P (= the standard
+      error of log P to first order).
+    - ``log_upper_bound``: Botev's deterministic bound psi* >= log P, valid when
+      ``converged``; ``n_samples``, ``seconds``: the sample size and wall time.
+
+    ``converged`` is False when the saddle-point solve failed or an importance weight
+    exceeded the bound (then the estimate is not trustworthy).
     """
 
     log_p: float
-    rel_stderr: float
+    log_stderr: float
     log_upper_bound: float
-    converged: bool
     n_samples: int
     seconds: float
-    diagnostics: dict = field(default_factory=dict)
+
+
+def _result(log_p, log_stderr, log_upper_bound, converged, n_samples, start, diagnostics):
+    value = math.exp(log_p) if log_p > -745.0 else 0.0
+    return OrthantResult(
+        value=value,
+        stderr=value * log_stderr,
+        converged=converged,
+        diagnostics=diagnostics,
+        log_p=log_p,
+        log_stderr=log_stderr,
+        log_upper_bound=log_upper_bound,
+        n_samples=n_samples,
+        seconds=time.perf_counter() - start,
+    )
 
 
 def log_normal_mass(a, b) -> np.ndarray:
@@ -165,15 +186,15 @@ def cholesky_permuted(sigma: np.ndarray, lower: np.ndarray, upper: np.ndarray):
         if s < -1e-10 * max(1.0, sig[j, j]):
             raise ValueError("Sigma is not positive definite (Cholesky pivot < 0)")
         if s <= 1e-14 * max(1.0, sig[j, j]):
-            raise ValueError(
-                f"Sigma is (numerically) singular: pivot {s:.3g} at step {j} of {d}"
-            )
+            raise ValueError(f"Sigma is (numerically) singular: pivot {s:.3g} at step {j} of {d}")
         chol[j, j] = np.sqrt(s)
         chol[j + 1 :, j] = (sig[j + 1 :, j] - chol[j + 1 :, :j] @ chol[j, :j]) / chol[j, j]
         tl = (lo[j] - chol[j, :j] @ z[:j]) / chol[j, j]
         tu = (hi[j] - chol[j, :j] @ z[:j]) / chol[j, j]
         w = log_normal_mass(tl, tu)
-        z[j] = (np.exp(-0.5 * tl**2 - w - _LOG_SQRT_2PI) - np.exp(-0.5 * tu**2 - w - _LOG_SQRT_2PI))[()]
+        z[j] = (
+            np.exp(-0.5 * tl**2 - w - _LOG_SQRT_2PI) - np.exp(-0.5 * tu**2 - w - _LOG_SQRT_2PI)
+        )[()]
     return chol, lo, hi, perm
 
 
@@ -250,7 +271,11 @@ def orthant_probability(
         raise ValueError("sigma must be symmetric")
     d = sigma.shape[0]
     lower = np.zeros(d) if lower is None else np.broadcast_to(np.asarray(lower, float), (d,)).copy()
-    upper = np.full(d, np.inf) if upper is None else np.broadcast_to(np.asarray(upper, float), (d,)).copy()
+    upper = (
+        np.full(d, np.inf)
+        if upper is None
+        else np.broadcast_to(np.asarray(upper, float), (d,)).copy()
+    )
     if np.any(lower > upper):
         raise ValueError("lower bounds must not exceed upper bounds")
     if n_samples < 2:
@@ -262,7 +287,7 @@ def orthant_probability(
         if not s > 0:
             raise ValueError("sigma is not positive definite")
         lp = float(log_normal_mass(lower / s, upper / s)[0])
-        return OrthantResult(lp, 0.0, lp, True, 0, time.perf_counter() - start, {"exact": True})
+        return _result(lp, 0.0, lp, True, 0, start, {"exact": True})
 
     chol, lo, hi, perm = cholesky_permuted(sigma, lower, upper)
     diag = np.diag(chol).copy()
@@ -285,19 +310,14 @@ def orthant_probability(
     # root solve did not find the minimax point (the "sliver" failure).
     bound_ok = wmax <= log_bound + 1e-8 * max(1.0, abs(log_bound))
     converged = bool(sol.success and grad_norm < 1e-6 and bound_ok and np.isfinite(log_p))
-    return OrthantResult(
-        log_p=float(log_p),
-        rel_stderr=rel,
-        log_upper_bound=float(log_bound),
-        converged=converged,
-        n_samples=int(n_samples),
-        seconds=time.perf_counter() - start,
-        diagnostics={
-            "root_success": bool(sol.success),
-            "root_message": str(sol.message),
-            "grad_norm": grad_norm,
-            "max_log_weight": wmax,
-            "bound_ok": bool(bound_ok),
-            "perm": perm.tolist(),
-        },
+    diagnostics = {
+        "root_success": bool(sol.success),
+        "root_message": str(sol.message),
+        "grad_norm": grad_norm,
+        "max_log_weight": wmax,
+        "bound_ok": bool(bound_ok),
+        "perm": perm.tolist(),
+    }
+    return _result(
+        float(log_p), rel, float(log_bound), converged, int(n_samples), start, diagnostics
     )

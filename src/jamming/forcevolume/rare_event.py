@@ -1,7 +1,7 @@
 """Rare-event estimator of Gaussian cone probabilities P = Prob(A z >= 0), z ~ N(0, I_k).
 
 What it is for: the force volume V_f = |S^(k-1)| * P is exponentially small in Delta Z
-(SCIENCE.md section 4), far below what plain Monte Carlo can see.  This module returns
+(docs/science.md section 4), far below what plain Monte Carlo can see.  This module returns
 log P with an error bar from independent runs, for any (m, k) matrix A of unit-norm rows
 (redundant rows and m >> k are fine; the cone need not be simplicial).
 
@@ -23,47 +23,73 @@ Method (sequential Monte Carlo on a Gaussian path, not plain subset simulation):
    log P = log q0(K) + sum of log mean incremental weights (unbiased in P up to the
    O(1/N) effect of the adaptive schedule).
 
-The kernels use only quantities fixed before a run (the EP fit, beta), never the
-covariance of the particles being moved: that avoids the self-covariance bias described
-in the force-volume notes (section 2c).  Subset simulation needs about -log P / log 2
-levels, each adding ~1/N to var(log P); the Gaussian path needs a number of steps set by
-how far the EP fit is from the truncated normal, which grows far more slowly.
+The kernels (``jamming.forcevolume.rare_event_kernels``) use only quantities fixed
+before a run (the EP fit of ``jamming.forcevolume.gaussian_fit``, beta), never the
+covariance of the particles being moved: that avoids the self-covariance bias of the
+subset-simulation prototype (docs/science.md section 8).  Subset simulation needs about
+-log P / log 2 levels, each adding ~1/N to var(log P); the Gaussian path needs a number
+of steps set by how far the EP fit is from the truncated normal, which grows far more
+slowly.
 
-What it must not do: reduce redundant rows, compute solid angles or pick methods (that
-is jamming.forcevolume), or return a number without saying whether it converged.
+This module is the driver: input checks, the start sample, tempering, weights,
+resampling and the error bar. What it must not do: reduce redundant rows, compute solid
+angles or pick methods (that is ``jamming.forcevolume.cone`` and
+``jamming.forcevolume.solid_angle``), or return a number without saying whether it
+converged.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.optimize import linprog
-from scipy.special import erfcx
 
-_TWO_PI = 2.0 * math.pi
+from jamming.estimate import Estimate
+from jamming.forcevolume.gaussian_fit import Whitened, ep_fit
+from jamming.forcevolume.rare_event_kernels import ess_sweep
 
 
-@dataclass(frozen=True)
-class RareEventResult:
-    """log P = log Prob(A z >= 0) from n_runs independent SMC runs.
+@dataclass(kw_only=True)
+class RareEventResult(Estimate):
+    """P = Prob(A z >= 0) from n_runs independent SMC runs, kept in log space.
 
-    log_p is the log of the mean of the runs' probabilities (unbiased in P);
-    log_p_stderr its delta-method standard error from the spread of the runs.
-    converged is False when any run stopped at the level cap: log_p is then a
-    partial (not trustworthy) estimate, also flagged in diagnostics["warning"].
+    - ``value``: P itself, the mean of the runs' probabilities (unbiased in P). It
+      underflows to 0 long before ``log_p`` does: use ``log_p``.
+    - ``stderr``: the one-sigma standard error of ``value`` (= ``value * log_stderr``;
+      nan where ``log_stderr`` is infinite).
+    - ``log_p``: log of ``value``; ``log_stderr``: its standard error (= the relative
+      error of P), the larger of the delta-method error from the spread of the runs and
+      the one the weights alone imply (perfect mixing).
+    - ``run_log_p``, ``n_levels``: log P and the number of tempering steps of each run;
+      ``seconds``: wall time.
+
+    ``converged`` is False when any run stopped at the level cap: ``log_p`` is then a
+    partial (not trustworthy) estimate, also flagged in ``diagnostics["warning"]``.
     """
 
     log_p: float
-    log_p_stderr: float
+    log_stderr: float
     run_log_p: np.ndarray
     n_levels: np.ndarray
-    converged: bool
     seconds: float
-    diagnostics: dict = field(default_factory=dict)
+
+
+def _result(log_p, log_stderr, run_log_p, n_levels, converged, t0, diagnostics) -> RareEventResult:
+    value = math.exp(log_p) if log_p > -745.0 else 0.0
+    return RareEventResult(
+        value=value,
+        stderr=value * log_stderr if math.isfinite(log_stderr) else math.nan,
+        converged=converged,
+        diagnostics=diagnostics,
+        log_p=log_p,
+        log_stderr=log_stderr,
+        run_log_p=run_log_p,
+        n_levels=n_levels,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 # ----------------------------------------------------------------------------- input
@@ -107,258 +133,6 @@ def _interior_margin(A):
     return float(res.x[-1]), res.x[:k]
 
 
-# ------------------------------------------------------------------ Gaussian fit (EP)
-
-
-def _ep_fit(A, max_iter=200, damping=0.5, tol=1e-6):
-    """Parallel EP for N(0, I) truncated to {A z >= 0}: returns mu, Sigma, info.
-
-    Sites are 1-D Gaussians on s_c = a_c . z; truncation to a half-line always shrinks
-    the variance, so site precisions are >= 0 and the fit stays positive definite.
-    """
-    m, k = A.shape
-    tau = np.zeros(m)
-    nu = np.zeros(m)
-    eye = np.eye(k)
-    mu = np.zeros(k)
-    sigma = eye.copy()
-    it = 0
-    delta = np.inf
-    for it in range(1, max_iter + 1):
-        a_sig = A @ sigma
-        v = np.einsum("ij,ij->i", a_sig, A)
-        mvec = A @ mu
-        tau_cav = 1.0 / v - tau
-        nu_cav = mvec / v - nu
-        ok = tau_cav > 1e-12
-        sd = 1.0 / np.sqrt(np.where(ok, tau_cav, 1.0))
-        mc = np.where(ok, nu_cav, 0.0) * sd * sd
-        zz = mc / sd
-        lam = math.sqrt(2.0 / math.pi) / erfcx(-zz / math.sqrt(2.0))
-        ratio = np.clip(1.0 - lam * (zz + lam), 1e-12, 1.0)
-        var_t = sd * sd * ratio
-        mean_t = mc + sd * lam
-        tau_new = np.maximum(1.0 / var_t - tau_cav, 0.0)
-        nu_new = mean_t / var_t - nu_cav
-        tau_new = np.where(ok, tau_new, tau)
-        nu_new = np.where(ok, nu_new, nu)
-        tau = (1.0 - damping) * tau + damping * tau_new
-        nu = (1.0 - damping) * nu + damping * nu_new
-        prec = eye + (A * tau[:, None]).T @ A
-        chol = np.linalg.cholesky(prec)
-        inv_chol = np.linalg.solve(chol, eye)
-        sigma_new = inv_chol.T @ inv_chol
-        mu_new = sigma_new @ (A.T @ nu)
-        delta = max(np.max(np.abs(mu_new - mu)), np.max(np.abs(sigma_new - sigma)))
-        mu, sigma = mu_new, sigma_new
-        if delta < tol:
-            break
-    return mu, 0.5 * (sigma + sigma.T), {"ep_iterations": it, "ep_delta": float(delta)}
-
-
-# ------------------------------------------------------------------- numba kernels
-
-
-@njit(cache=True)
-def _ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max_shrink, moves):
-    """One sweep per particle, in whitened coordinates x: an elliptical slice move, then
-    the scale moves x -> rho x (moves & 4) and z -> rho z (moves & 2); moves & 1 = ESS.
-
-    Target pi(x) ~ N(x; 0, s I) * exp(l(x)) * 1{b0 + B x >= 0}, with
-    l(x) = -beta/2 x.(H - I)x - beta gvec.x; NU rows are the N(0, s I) draws.
-    The constraints cut the ellipse x cos t + nu sin t analytically (the arc containing
-    t = 0); the smooth factor exp(l) is handled by shrinkage, which is cheap because
-    l(t) is a trigonometric quadratic with five precomputed coefficients.
-    Returns (sum |t|, sum arc length, total shrinks, capped moves, rounding skips).
-    """
-    np.random.seed(seed)
-    n, m = BX.shape
-    k = X.shape[1]
-    sum_t = 0.0
-    sum_arc = 0.0
-    n_shrink = 0
-    n_cap = 0
-    n_round = 0
-    for i in range(n):
-        lo = -np.inf
-        hi = np.inf
-        for c in range(m):
-            d = b0[c]
-            a = BX[i, c]
-            b = BN[i, c]
-            r2 = a * a + b * b
-            if d >= 0.0 and r2 <= d * d:
-                continue
-            r = math.sqrt(r2)
-            if r <= 0.0:
-                continue
-            q = -d / r
-            if q <= -1.0:
-                continue
-            if q >= 1.0:
-                n_round += 1
-                continue
-            ph = math.atan2(b, a)
-            al = math.acos(q)
-            s0 = (ph + al) % _TWO_PI
-            e0 = s0 + _TWO_PI - 2.0 * al
-            if e0 > _TWO_PI:
-                n_round += 1  # t = 0 itself violates this row by rounding
-                continue
-            if s0 < hi:
-                hi = s0
-            if e0 - _TWO_PI > lo:
-                lo = e0 - _TWO_PI
-        if hi == np.inf:
-            lo = -_TWO_PI * np.random.random()
-            hi = lo + _TWO_PI
-        sum_arc += hi - lo
-        xx = 0.0
-        xh = 0.0
-        xn = 0.0
-        xhn = 0.0
-        nn = 0.0
-        nhn = 0.0
-        gx = 0.0
-        gn = 0.0
-        for j in range(k):
-            xj = X[i, j]
-            nj = NU[i, j]
-            xx += xj * xj
-            xh += xj * HX[i, j]
-            xn += xj * nj
-            xhn += xj * HN[i, j]
-            nn += nj * nj
-            nhn += nj * HN[i, j]
-            gx += gvec[j] * xj
-            gn += gvec[j] * nj
-        pxx = beta * (xh - xx)
-        pxn = beta * (xhn - xn)
-        pnn = beta * (nhn - nn)
-        gx *= beta
-        gn *= beta
-        l0 = -0.5 * pxx - gx
-        logy = l0 + math.log(np.random.random())
-        t = 0.0
-        accepted = False
-        for it in range(max_shrink):
-            t = lo + (hi - lo) * np.random.random()
-            ct = math.cos(t)
-            st = math.sin(t)
-            lt = -0.5 * (ct * ct * pxx + 2.0 * ct * st * pxn + st * st * pnn) - (ct * gx + st * gn)
-            if lt >= logy:
-                accepted = True
-                n_shrink += it
-                break
-            if t < 0.0:
-                lo = t
-            else:
-                hi = t
-        if not accepted:
-            n_cap += 1
-            n_shrink += max_shrink
-            t = 0.0
-        if not (moves & 1):
-            t = 0.0
-        sum_t += abs(t)
-        ct = math.cos(t)
-        st = math.sin(t)
-        for j in range(k):
-            X[i, j] = X[i, j] * ct + NU[i, j] * st
-            HX[i, j] = HX[i, j] * ct + HN[i, j] * st
-        # the bounds of the scale move (a) are found in the same pass over the rows
-        rho_lo = 0.0
-        rho_hi = np.inf
-        for c in range(m):
-            a = BX[i, c] * ct + BN[i, c] * st
-            BX[i, c] = a
-            # b0 / (-a) < rho_hi without a division per row
-            if a < 0.0 and b0[c] < -a * rho_hi:
-                rho_hi = b0[c] / (-a)
-            elif a > 0.0 and b0[c] < 0.0 and -b0[c] > a * rho_lo:
-                rho_lo = -b0[c] / a
-        # ESS barely changes scales (its mixing in |x| is very slow), so two scale
-        # moves follow, each sampling rho^(k-1) exp(-qq rho^2/2 + gg rho) exactly
-        # along a ray: (a) x -> rho x about the EP mean, cut by the polytope;
-        # (b) z -> rho z about the apex, where the cone imposes nothing.
-        # Target in x: log pi = -x.(beta H + cq I)x / 2 - beta g.x.
-        xx2 = 0.0
-        xh2 = 0.0
-        gxu = 0.0
-        xm = 0.0
-        for j in range(k):
-            xj = X[i, j]
-            xx2 += xj * xj
-            xh2 += xj * HX[i, j]
-            gxu += gvec[j] * xj
-            xm += xj * mt[j]
-        rho_x = 1.0
-        if moves & 4:
-            rho_x = _radial_slice(k, beta * xh2 + cq * xx2, -beta * gxu, rho_lo, rho_hi)
-            xx2 *= rho_x * rho_x
-            xh2 *= rho_x * rho_x
-            gxu *= rho_x
-            xm *= rho_x
-        rho_z = 1.0
-        if moves & 2:
-            # z = mu + L x: |z|^2 = mu2 + 2 g.x + x.Hx and z.Sigma^-1 z = |mt + x|^2
-            z2 = mu2 + 2.0 * gxu + xh2
-            zsz = mt2 + 2.0 * xm + xx2
-            zsm = mt2 + xm
-            rho_z = _radial_slice(k, beta * z2 + cq * zsz, cq * zsm, 0.0, np.inf)
-        if rho_x != 1.0 or rho_z != 1.0:
-            # x -> rho_x x, then z -> rho_z z, in one pass
-            for j in range(k):
-                X[i, j] = rho_z * rho_x * X[i, j] + (rho_z - 1.0) * mt[j]
-                HX[i, j] = rho_z * rho_x * HX[i, j] + (rho_z - 1.0) * gvec[j]
-            for c in range(m):
-                BX[i, c] = rho_z * (b0[c] + rho_x * BX[i, c]) - b0[c]
-    return sum_t, sum_arc, n_shrink, n_cap, n_round
-
-
-@njit(cache=True)
-def _radial_logp(rho, k, qq, gg, lo, hi):
-    if rho <= lo or rho >= hi or rho <= 0.0:
-        return -np.inf
-    return (k - 1) * math.log(rho) - 0.5 * qq * rho * rho + gg * rho
-
-
-@njit(cache=True)
-def _radial_slice(k, qq, gg, lo, hi):
-    """One slice-sampling update (stepping out, Neal 2003) of the scale rho, from rho = 1,
-    for p(rho) ~ rho^(k-1) exp(-qq rho^2 / 2 + gg rho) on (lo, hi): log-concave.
-
-    qq and gg are quadratic and linear in the current length, so the width 1/sqrt(qq)
-    is a fixed length along the ray."""
-    if not (lo < 1.0 < hi):
-        return 1.0
-    # The width must depend on the ray only, not on the point on it (or detailed
-    # balance breaks): 1/sqrt(qq) is the Gaussian scale of |z| along this ray.
-    if qq <= 0.0:
-        return 1.0
-    w = 1.0 / math.sqrt(qq)
-    logy = _radial_logp(1.0, k, qq, gg, lo, hi) + math.log(np.random.random())
-    left = 1.0 - w * np.random.random()
-    right = left + w
-    j = int(20 * np.random.random())
-    kk = 19 - j
-    while j > 0 and _radial_logp(left, k, qq, gg, lo, hi) > logy:
-        left -= w
-        j -= 1
-    while kk > 0 and _radial_logp(right, k, qq, gg, lo, hi) > logy:
-        right += w
-        kk -= 1
-    for _ in range(200):
-        rho = left + (right - left) * np.random.random()
-        if _radial_logp(rho, k, qq, gg, lo, hi) >= logy:
-            return rho
-        if rho < 1.0:
-            left = rho
-        else:
-            right = rho
-    return 1.0
-
-
 # ------------------------------------------------------------------------ one run
 
 
@@ -395,35 +169,6 @@ def _systematic_resample(logw, rng):
     n = w.size
     pos = (rng.random() + np.arange(n)) / n
     return np.minimum(np.searchsorted(cw, pos), n - 1)
-
-
-class _Whitened:
-    """The cone and both Gaussians in the coordinates x with z = mu + L x."""
-
-    def __init__(self, A, mu, sigma):
-        try:
-            self.L = np.linalg.cholesky(sigma)
-        except np.linalg.LinAlgError:
-            # any square root works (only L L^T = Sigma is used); clip rounding noise
-            vals, vecs = np.linalg.eigh(sigma)
-            self.L = vecs * np.sqrt(np.maximum(vals, 1e-300 + 1e-14 * vals.max()))
-        self.mu = mu
-        self.B = np.ascontiguousarray(A @ self.L)
-        self.Bt = np.ascontiguousarray(self.B.T)
-        self.b0 = A @ mu
-        self.H = np.ascontiguousarray(self.L.T @ self.L)
-        self.gvec = self.L.T @ mu
-        self.mu2 = float(mu @ mu)
-        self.mt = np.linalg.solve(self.L, mu)  # L^-1 mu; note H mt = L^T mu = gvec
-        self.mt2 = float(self.mt @ self.mt)
-        self.logdet_l = float(np.linalg.slogdet(self.L)[1])
-        self.k = A.shape[1]
-
-    def log_ratio(self, X, HX, c):
-        """U(x) = log phi(z) - log q0(z), both normalised, q0 = N(mu, c Sigma)."""
-        z2 = self.mu2 + 2.0 * (X @ self.gvec) + np.einsum("ij,ij->i", X, HX)
-        x2 = np.einsum("ij,ij->i", X, X)
-        return -0.5 * z2 + x2 / (2.0 * c) + 0.5 * self.k * math.log(c) + self.logdet_l
 
 
 def _initial_sample(w, n, rng, c_start, min_fraction):
@@ -491,7 +236,7 @@ def _smc_run(
             BN = np.ascontiguousarray(NU @ w.Bt)
             HN = np.ascontiguousarray(NU @ w.H)
             seed = int(rng.integers(1, 2**31 - 1))
-            st, sa, ns, nc, nr = _ess_sweep(
+            st, sa, ns, nc, nr = ess_sweep(
                 X,
                 BX,
                 HX,
@@ -614,32 +359,20 @@ def log_cone_probability(
         # S^0: the cone is a half-line (P = 1/2) if all rows agree in sign, else {0}
         same = bool(np.all(A[:, 0] > 0) or np.all(A[:, 0] < 0))
         lp = -math.log(2.0) if same else -math.inf
-        return RareEventResult(
-            log_p=lp,
-            log_p_stderr=0.0,
-            run_log_p=np.full(n_runs, lp),
-            n_levels=np.zeros(n_runs, dtype=int),
-            converged=True,
-            seconds=time.perf_counter() - t0,
-            diagnostics={"m": m, "k": 1, "method": "exact-k1", "empty_interior": not same},
+        diagnostics = {"m": m, "k": 1, "method": "exact-k1", "empty_interior": not same}
+        return _result(
+            lp, 0.0, np.full(n_runs, lp), np.zeros(n_runs, dtype=int), True, t0, diagnostics
         )
     margin, interior = _interior_margin(A)
     diagnostics = {"m": m, "k": k, "interior_margin": margin, "method": "ep-smc"}
     if margin <= 1e-10:
         diagnostics["empty_interior"] = True
         diagnostics["warning"] = "the cone has no interior (LP margin <= 1e-10): P = 0 exactly"
-        return RareEventResult(
-            log_p=-math.inf,
-            log_p_stderr=0.0,
-            run_log_p=np.full(n_runs, -math.inf),
-            n_levels=np.zeros(n_runs, dtype=int),
-            converged=True,
-            seconds=time.perf_counter() - t0,
-            diagnostics=diagnostics,
-        )
+        runs = np.full(n_runs, -math.inf)
+        return _result(-math.inf, 0.0, runs, np.zeros(n_runs, dtype=int), True, t0, diagnostics)
     diagnostics["empty_interior"] = False
 
-    mu, sigma, ep_info = _ep_fit(A, max_iter=ep_max_iter, damping=ep_damping)
+    mu, sigma, ep_info = ep_fit(A, max_iter=ep_max_iter, damping=ep_damping)
     diagnostics.update(ep_info)
     slack = A @ mu
     diagnostics["ep_mean_inside"] = bool(np.all(slack > 0.0)) and bool(np.all(np.isfinite(mu)))
@@ -654,7 +387,7 @@ def log_cone_probability(
         lam = (2.0 * max(0.0, -float(np.min(A @ mu))) + 0.1 * tu) / tu
         mu = mu + lam * u
         diagnostics["ep_mean_shifted_by"] = lam
-    w = _Whitened(A, mu, sigma)
+    w = Whitened(A, mu, sigma)
 
     run_log_p = np.empty(n_runs)
     n_levels = np.zeros(n_runs, dtype=int)
@@ -701,12 +434,4 @@ def log_cone_probability(
             f"{int((~conv).sum())} of {n_runs} runs did not reach beta = 1: "
             "log_p is a partial estimate, do not use it"
         )
-    return RareEventResult(
-        log_p=float(log_p),
-        log_p_stderr=stderr,
-        run_log_p=run_log_p,
-        n_levels=n_levels,
-        converged=converged,
-        seconds=time.perf_counter() - t0,
-        diagnostics=diagnostics,
-    )
+    return _result(float(log_p), stderr, run_log_p, n_levels, converged, t0, diagnostics)

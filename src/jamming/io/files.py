@@ -24,8 +24,9 @@ import os
 import platform
 import subprocess
 import tempfile
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -78,7 +79,10 @@ def git_commit() -> str:
             return "unknown"
         dirty = subprocess.run(
             ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here, capture_output=True, text=True, timeout=10,
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
         )
         suffix = "-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else ""
         return commit.stdout.strip() + suffix
@@ -125,7 +129,7 @@ def provenance(
         "config_hash": config if isinstance(config, str) else config_hash(config),
         "seed": "none" if seed is None else str(int(seed)),
         "library_versions": canonical_json(library_versions()),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     for key, value in extra.items():
         record[key] = value if isinstance(value, str) else canonical_json(value)
@@ -140,9 +144,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=suffix or ".tmp"
-    )
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or ".tmp")
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -209,12 +211,18 @@ def read_hdf5_provenance(h5obj) -> dict[str, str]:
     out = {}
     for key, value in h5obj.attrs.items():
         if key.startswith(PROVENANCE_PREFIX):
-            out[key[len(PROVENANCE_PREFIX):]] = value.decode() if isinstance(value, bytes) else str(value)
+            out[key[len(PROVENANCE_PREFIX) :]] = (
+                value.decode() if isinstance(value, bytes) else str(value)
+            )
     return out
 
 
 def write_csv(
-    path: str | os.PathLike, frame, kind: str, record: Mapping[str, str], float_format: str = "%.17g"
+    path: str | os.PathLike,
+    frame,
+    kind: str,
+    record: Mapping[str, str],
+    float_format: str = "%.17g",
 ) -> Path:
     """Write a pandas DataFrame atomically with provenance as ``# key: value`` lines."""
     buf = _io.StringIO()
@@ -251,11 +259,21 @@ def read_csv(path: str | os.PathLike, kind: str):
     return pd.read_csv(path, comment="#"), record
 
 
-def write_json(path: str | os.PathLike, data: Mapping[str, Any], kind: str, record: Mapping[str, str]) -> Path:
+def write_json(
+    path: str | os.PathLike, data: Mapping[str, Any], kind: str, record: Mapping[str, str]
+) -> Path:
     """Write a JSON document atomically, with ``jamming_kind`` and ``provenance`` keys."""
     doc = {"jamming_kind": kind, "provenance": dict(record), **data}
     with atomic_path(path, suffix=".json") as tmp:
-        tmp.write_text(json.dumps(doc, indent=2, sort_keys=True, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)) + "\n")
+        tmp.write_text(
+            json.dumps(
+                doc,
+                indent=2,
+                sort_keys=True,
+                default=lambda o: o.item() if isinstance(o, np.generic) else str(o),
+            )
+            + "\n"
+        )
     return Path(path)
 
 
@@ -269,5 +287,7 @@ def read_json(path: str | os.PathLike, kind: str) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise FileFormatError(f"{path}: not valid JSON ({exc})") from None
     if doc.get("jamming_kind") != kind:
-        raise FileFormatError(f"{path}: holds jamming_kind={doc.get('jamming_kind')!r}, expected {kind!r}")
+        raise FileFormatError(
+            f"{path}: holds jamming_kind={doc.get('jamming_kind')!r}, expected {kind!r}"
+        )
     return doc

@@ -39,7 +39,9 @@ def load_goodrich(path: str | os.PathLike, index: int) -> GoodrichPacking:
     with h5py.File(path, "r") as f:
         missing = {"pos", "rad", "box", "Energy", "Stress"} - set(f)
         if missing:
-            raise FileFormatError(f"{path}: not a Goodrich packing file (missing {sorted(missing)})")
+            raise FileFormatError(
+                f"{path}: not a Goodrich packing file (missing {sorted(missing)})"
+            )
         d = int(round(np.sqrt(f["box"].shape[1])))
         box = f["box"][index].reshape(d, d)
         if not (np.allclose(box, np.diag(np.diag(box))) and np.ptp(np.diag(box)) == 0):

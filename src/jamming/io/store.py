@@ -29,8 +29,9 @@ import fcntl
 import json
 import os
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -72,7 +73,11 @@ def remove_stale_temporaries(out: str | os.PathLike) -> list[Path]:
 
 def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     keys = sorted(set(old) | set(new))
-    return [f"{key}: saved {old.get(key)!r}, now {new.get(key)!r}" for key in keys if old.get(key) != new.get(key)]
+    return [
+        f"{key}: saved {old.get(key)!r}, now {new.get(key)!r}"
+        for key in keys
+        if old.get(key) != new.get(key)
+    ]
 
 
 class StepStore:
@@ -83,8 +88,14 @@ class StepStore:
     provenance written into every step file.
     """
 
-    def __init__(self, out: str | os.PathLike, kind: str, settings: Mapping[str, Any],
-                 record: Mapping[str, str], resume: bool = True):
+    def __init__(
+        self,
+        out: str | os.PathLike,
+        kind: str,
+        settings: Mapping[str, Any],
+        record: Mapping[str, str],
+        resume: bool = True,
+    ):
         self.out = Path(out)
         self.folder = partial_dir(out)
         self.kind = f"{kind}_step"
@@ -152,7 +163,9 @@ class StepStore:
         try:
             saved = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
-            raise SettingsMismatch(f"{path}: unreadable ({exc}); remove {self.folder} to start afresh") from None
+            raise SettingsMismatch(
+                f"{path}: unreadable ({exc}); remove {self.folder} to start afresh"
+            ) from None
         if saved != self.settings:
             raise SettingsMismatch(
                 f"{self.folder}: the saved steps were computed with other settings ("
@@ -183,6 +196,7 @@ class StepStore:
 
 # -- flat mappings <-> one HDF5 group ---------------------------------------------------
 
+
 def write_fields(group, fields: Mapping[str, Any]) -> None:
     """Arrays as datasets (compressed when large), scalars and strings as attributes."""
     none, as_json = [], []
@@ -191,7 +205,11 @@ def write_fields(group, fields: Mapping[str, Any]) -> None:
             none.append(name)
         elif isinstance(value, np.ndarray):
             big = value.size >= 256 and value.dtype.kind in "fiub"
-            opts = {"chunks": True, "compression": "gzip", "compression_opts": 4, "shuffle": True} if big else {}
+            opts = (
+                {"chunks": True, "compression": "gzip", "compression_opts": 4, "shuffle": True}
+                if big
+                else {}
+            )
             group.create_dataset(name, data=value, **opts)
         elif isinstance(value, (bool, int, float, str, np.generic)):
             group.attrs[name] = value
@@ -208,7 +226,9 @@ def read_fields(group) -> dict[str, Any]:
     as_json = set(json.loads(group.attrs.get("__json__", "[]")))
     out: dict[str, Any] = {}
     for name, value in group.attrs.items():
-        if name in ("__none__", "__json__", "__k__", "jamming_kind") or name.startswith("provenance_"):
+        if name in ("__none__", "__json__", "__k__", "jamming_kind") or name.startswith(
+            "provenance_"
+        ):
             continue
         if isinstance(value, bytes):
             value = value.decode()

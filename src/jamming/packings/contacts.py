@@ -4,7 +4,7 @@ The ladder counts Delta Z after every step, the rigidity stage builds its matrix
 same contacts, and the local-pressure stage needs the same force moments: they all call
 this module so that "contact" and "rattler" mean one thing everywhere.
 
-Conventions (SCIENCE.md sections 1-3): periodic hypercubic box of side L, pair contact
+Conventions (docs/science.md sections 1-3): periodic hypercubic box of side L, pair contact
 distance s_ij = (D_i + D_j)/2, contact when r_ij < s_ij, minimum-image separation
 vectors pointing from i to j, rattlers removed iteratively while any remaining
 particle has fewer than d + 1 contacts.
@@ -18,6 +18,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from jamming.packings.space import minimum_image
+
+__all__ = [
+    "ContactCount",
+    "Contacts",
+    "count_contacts",
+    "find_contacts",
+    "shrink_to_delta_z",
+    "stable_mask",
+    "validate_packing",
+]
 
 
 @dataclass(frozen=True)
@@ -43,10 +55,13 @@ class Contacts:
         """Unit normals n_ij pointing from i to j."""
         return self.separations / self.distances[:, None]
 
-    def restrict(self, keep: np.ndarray) -> "Contacts":
+    def restrict(self, keep: np.ndarray) -> Contacts:
         """The contacts selected by a boolean mask or index array."""
         return Contacts(
-            self.pairs[keep], self.separations[keep], self.distances[keep], self.contact_distances[keep]
+            self.pairs[keep],
+            self.separations[keep],
+            self.distances[keep],
+            self.contact_distances[keep],
         )
 
 
@@ -80,11 +95,6 @@ def validate_packing(positions, diameters, box_length) -> tuple[np.ndarray, np.n
     return positions, diameters, box_length
 
 
-def minimum_image(separations: np.ndarray, box_length: float) -> np.ndarray:
-    """Wrap separation vectors into [-L/2, L/2) in every component."""
-    return separations - box_length * np.round(separations / box_length)
-
-
 def find_contacts(positions, diameters, box_length) -> Contacts:
     """All pairs with r_ij < s_ij under periodic minimum image, sorted by (i, j)."""
     positions, diameters, box_length = validate_packing(positions, diameters, box_length)
@@ -95,9 +105,7 @@ def find_contacts(positions, diameters, box_length) -> Contacts:
     candidate = tree.query_pairs(r=float(diameters.max()), output_type="ndarray")
     if candidate.size == 0:
         d = positions.shape[1]
-        return Contacts(
-            np.zeros((0, 2), np.int64), np.zeros((0, d)), np.zeros(0), np.zeros(0)
-        )
+        return Contacts(np.zeros((0, 2), np.int64), np.zeros((0, d)), np.zeros(0), np.zeros(0))
     candidate = np.sort(candidate.astype(np.int64), axis=1)
     i, j = candidate[:, 0], candidate[:, 1]
     sep = minimum_image(positions[j] - positions[i], box_length)
@@ -106,7 +114,10 @@ def find_contacts(positions, diameters, box_length) -> Contacts:
     touching = dist < sigma
     order = np.lexsort((j[touching], i[touching]))
     return Contacts(
-        candidate[touching][order], sep[touching][order], dist[touching][order], sigma[touching][order]
+        candidate[touching][order],
+        sep[touching][order],
+        dist[touching][order],
+        sigma[touching][order],
     )
 
 
@@ -126,7 +137,7 @@ def stable_mask(n_particles: int, d: int, pairs: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ContactCount:
-    """Isostaticity counting of a packing (SCIENCE.md section 3)."""
+    """Isostaticity counting of a packing (docs/science.md section 3)."""
 
     n_stable: int
     n_contacts: int  # among stable particles
@@ -150,7 +161,9 @@ def count_contacts(positions, diameters, box_length) -> tuple[Contacts, np.ndarr
     return kept, stable, count
 
 
-def shrink_to_delta_z(positions, diameters, box_length, target: int, lowest: float = 0.5) -> np.ndarray:
+def shrink_to_delta_z(
+    positions, diameters, box_length, target: int, lowest: float = 0.5
+) -> np.ndarray:
     """Diameters times one common factor in [lowest, 1] (positions fixed) for which the
     stable network has Delta Z = target: the weakest contacts go first.
 
@@ -161,7 +174,9 @@ def shrink_to_delta_z(positions, diameters, box_length, target: int, lowest: flo
     """
     _, _, count = count_contacts(positions, diameters, box_length)
     if not 0 <= target <= count.delta_z:
-        raise ValueError(f"target Delta Z = {target} must be in [0, {count.delta_z}] (the unshrunk network's)")
+        raise ValueError(
+            f"target Delta Z = {target} must be in [0, {count.delta_z}] (the unshrunk network's)"
+        )
     if count.delta_z == target:
         return np.asarray(diameters, dtype=np.float64).copy()
     lo, hi = lowest, 1.0

@@ -1,57 +1,62 @@
-"""The pressure ladder of one (d, N, seed) series, with checkpoint/resume, and its reader.
+"""The pressure ladder of one (d, N, seed) series: the protocol, with checkpoint/resume.
 
-Protocol (SCIENCE.md section 2): random positions at a packing fraction a little above
-phi_J, minimise, then set P = P_start by uniformly scaling all diameters (positions
-fixed, box fixed). From there targets P_k = P_start 10^(k / n_per_decade): first down
-(k = -1, -2, ...) until Delta Z reaches 0, the contact network stops changing
-(plateau), the followed branch unjams before the next target (``low_end = "unjammed"``,
-see :func:`target_pressure`; no rung is skipped, so k stays contiguous), or P_floor
-(with a warning), then up from
-k = 0 to P_max, each step from the previous packing. Pressure control is a safeguarded
-secant in phi (P is linear in phi above jamming). Each trial starts from the latest
-jammed trial, so that after a rearrangement the secant follows the new branch of
-P(phi) (no bracket mixing branches is kept); the only safeguard is an unjammed trial
-(P = 0), which bounds phi from below (a secant step below it becomes a bisection) only
-for trials from the same start: a large decompression can unjam where smaller steps
-stay jammed.
+Protocol (docs/science.md section 2): random positions at a packing fraction a little
+above phi_J, minimise, then set P = P_start by uniformly scaling all diameters
+(positions fixed, box fixed). From there targets P_k = P_start 10^(k / n_per_decade):
+first down (k = -1, -2, ...) until Delta Z reaches 0, the contact network stops
+changing (plateau), the followed branch unjams before the next target
+(``low_end = "unjammed"``, see :func:`target_pressure`; no rung is skipped, so k stays
+contiguous), or P_floor (with a warning), then up from k = 0 to P_max, each step from
+the previous packing. Pressure control is a safeguarded secant in phi (P is linear in
+phi above jamming). Each trial starts from the latest jammed trial, so that after a
+rearrangement the secant follows the new branch of P(phi) (no bracket mixing branches
+is kept); the only safeguard is an unjammed trial (P = 0), which bounds phi from below
+(a secant step below it becomes a bisection) only for trials from the same start: a
+large decompression can unjam where smaller steps stay jammed.
 
-Every finished step is written at once, atomically, to its own small file in
-``<out>.partial/``; a rerun resumes from there. The next step depends only on what the
-checkpoint holds (positions to extended precision, diameters, phi, P, dP/dphi), so a
-killed and resumed run gives bitwise the same numbers as an uninterrupted one. The
-final file appears atomically when the ladder is done, and the checkpoint is removed.
+Every finished step is saved at once to the step store (:class:`jamming.io.StepStore`,
+``<out>.partial/``); a rerun with the same settings resumes from there, a rerun with
+other settings is refused (:class:`jamming.io.SettingsMismatch`). The next step
+depends only on what the store holds (positions to extended precision, diameters, phi,
+P, dP/dphi), so a killed and resumed run gives bitwise the same numbers as an
+uninterrupted one. The series file (:mod:`jamming.packings.series`) appears
+atomically when the ladder is done, and the store is removed.
 
 This module must not compute rigidity or force-volume quantities (only the Delta Z
-counting from :mod:`jamming.packings.contacts`).
+counting from :mod:`jamming.packings.contacts`), nor read or lay out files itself.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import shutil
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from jamming.config import section_defaults
 from jamming.constants import base_box_length, base_diameters
+from jamming.io import StepStore, provenance
 from jamming.packings.contacts import count_contacts
-from jamming.io import canonical_json, hdf5_atomic, open_hdf5, provenance
-from jamming.packings.minimize import MinimizationError, MinimizeOptions, extended_positions, minimize
+from jamming.packings.minimize import MinimizationError, MinimizeOptions, minimize
 from jamming.packings.potential import mean_particle_volume, packing_fraction
+from jamming.packings.series import KIND, write_series
 
-KIND = "packing_series"
-STEP_KIND = "packing_step"
-SCALAR_FIELDS = (
-    ("k", np.int64), ("box_length", np.float64), ("P_target", np.float64), ("P", np.float64),
-    ("p_ohern", np.float64), ("phi", np.float64), ("energy", np.float64), ("residual", np.float64),
-    ("n_stable", np.int64), ("n_contacts", np.int64), ("delta_z", np.int64),
-    ("fire_iterations", np.int64), ("newton_iterations", np.int64), ("seconds", np.float64),
-    ("adjustments", np.int64), ("dP_dphi", np.float64), ("pair_evaluations", np.int64),
-)
+__all__ = [
+    "BranchEndError",
+    "ConvergenceError",
+    "LadderSettings",
+    "initial_step",
+    "next_step",
+    "run_ladder",
+    "target_pressure",
+]
+
 START_ABOVE_JAMMING = 1.03  # random start at phi = 1.03 phi_J
 
 
@@ -68,26 +73,49 @@ BRANCH_END_BASES = 3  # successive jammed packings whose decompression unjams: t
 
 @dataclass(frozen=True)
 class LadderSettings:
+    """Everything a ladder series depends on; refuses bad values when made.
+
+    The keys of the config section ``packing`` have no defaults here (the schema holds
+    them): :meth:`from_config` fills them in from the schema.
+    """
+
     d: int
     N: int
     seed: int
-    P_start: float = 1e-2
-    P_max: float = 1e-1
-    P_floor: float = 1e-12
-    n_per_decade: int = 100
-    P_tolerance: float = 1e-5
-    residual_tolerance: float = 1e-10
-    max_adjustments: int = 30
-    max_fire_iterations: int = 2_000_000
-    stop_delta_z: int = 0
-    plateau_decades: float = 2.0
+    P_start: float
+    P_max: float
+    P_floor: float
+    n_per_decade: int
+    P_tolerance: float
+    residual_tolerance: float
+    max_adjustments: int
+    max_fire_iterations: int
+    plateau_decades: float
+    stop_delta_z: int = 0  # not a config key (yet): the low end of the paper's ladders
     convention: str = "paper"
+
+    @classmethod
+    def from_config(
+        cls, d: int, N: int, seed: int, packing: Mapping[str, Any] | None = None, **overrides
+    ) -> LadderSettings:
+        """Settings from a config section ``packing`` (and keyword overrides), the rest from
+        the schema's defaults."""
+        values = section_defaults("packing")
+        values.update(packing or {})
+        values.update(overrides)
+        known = {f.name for f in dataclasses.fields(cls)} - {"d", "N", "seed"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"ladder settings: unknown key(s) {unknown} (known: {sorted(known)})")
+        return cls(d=d, N=N, seed=seed, **values)
 
     def __post_init__(self):
         if not isinstance(self.d, (int, np.integer)) or not 2 <= self.d <= 8:
             raise ValueError(f"d={self.d!r} is not supported (expected an integer 2 <= d <= 8)")
         if not isinstance(self.N, (int, np.integer)) or self.N < self.d + 2:
-            raise ValueError(f"N={self.N!r} is too small for d={self.d} (expected N >= d + 2 = {self.d + 2})")
+            raise ValueError(
+                f"N={self.N!r} is too small for d={self.d} (expected N >= d + 2 = {self.d + 2})"
+            )
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed={self.seed!r} must be a non-negative integer")
         for name in ("P_start", "P_max", "P_floor", "P_tolerance", "residual_tolerance"):
@@ -105,10 +133,14 @@ class LadderSettings:
         if not (isinstance(self.plateau_decades, (int, float)) and self.plateau_decades > 0):
             raise ValueError(f"plateau_decades={self.plateau_decades!r} must be a positive number")
         if self.convention != "paper":
-            raise ValueError(f"convention={self.convention!r}: the ladder targets the paper's P only")
+            raise ValueError(
+                f"convention={self.convention!r}: the ladder targets the paper's P only"
+            )
         box = base_box_length(self.d, self.N)
         if box <= 2 * base_diameters(self.d, self.N).max() * START_ABOVE_JAMMING:
-            raise ValueError(f"N={self.N} gives a box of side {box:.2f} in d={self.d}, too small (need > 2 diameters)")
+            raise ValueError(
+                f"N={self.N} gives a box of side {box:.2f} in d={self.d}, too small (need > 2 diameters)"
+            )
 
     def pressure(self, k: int) -> float:
         return self.P_start * 10.0 ** (k / self.n_per_decade)
@@ -120,7 +152,10 @@ class LadderSettings:
         return int(math.floor(self.n_per_decade * math.log10(self.P_max / self.P_start) + 1e-9))
 
     def as_dict(self) -> dict:
-        return {key: (int(v) if isinstance(v, np.integer) else v) for key, v in dataclasses.asdict(self).items()}
+        return {
+            key: (int(v) if isinstance(v, np.integer) else v)
+            for key, v in dataclasses.asdict(self).items()
+        }
 
 
 def _scale_to(diameters: np.ndarray, phi_from: float, phi_to: float, d: int) -> np.ndarray:
@@ -143,11 +178,25 @@ class _Trial:
         self.vp = vp
 
 
-def _minimize(settings, positions, positions_lo, diameters, box_length, P_target, options,
-              previous_diameters=None):
+def _minimize(
+    settings,
+    positions,
+    positions_lo,
+    diameters,
+    box_length,
+    P_target,
+    options,
+    previous_diameters=None,
+):
     try:
-        return minimize(positions, diameters, box_length, options, positions_lo=positions_lo,
-                        previous_diameters=previous_diameters)
+        return minimize(
+            positions,
+            diameters,
+            box_length,
+            options,
+            positions_lo=positions_lo,
+            previous_diameters=previous_diameters,
+        )
     except MinimizationError as exc:
         raise ConvergenceError(
             f"{_describe(settings, P_target)}: {exc} (residual reached {exc.residual:.3g},"
@@ -200,7 +249,9 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
             phi = 0.5 * (unjammed_phi + base_phi)
         D = _scale_to(D0, phi0, phi, d)
         try:
-            result = minimize(base_pos, D, L, options, positions_lo=base_lo, previous_diameters=base_D)
+            result = minimize(
+                base_pos, D, L, options, positions_lo=base_lo, previous_diameters=base_D
+            )
         except MinimizationError as exc:
             # no converged state at this phi from this base (seen next to the end of a
             # branch, where FIRE crawls): as good as unjammed for the bound, never saved
@@ -215,8 +266,10 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
             newton_its += result.newton_iterations
             pair_evals += result.pair_evaluations
             phi = trial.phi
-            last = (f"last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"
-                    f" tolerance {settings.P_tolerance:g}; residual reached {result.residual:.3g}")
+            last = (
+                f"last P={trial.P:.6g}, |P/P*-1|={abs(trial.P / P_target - 1):.3g},"
+                f" tolerance {settings.P_tolerance:g}; residual reached {result.residual:.3g}"
+            )
         if trial is not None and trial.result.jammed:
             s = (trial.P - base_P) / (phi - base_phi) if phi != base_phi else np.nan
             # a secant across a jump in P(phi) is not a slope of either branch
@@ -224,8 +277,11 @@ def target_pressure(settings, start: dict, P_target: float, slope: float) -> dic
                 slope = s
             if abs(trial.P / P_target - 1) <= settings.P_tolerance:
                 return {
-                    "trial": trial, "adjustments": attempt, "fire_iterations": fire_its,
-                    "newton_iterations": newton_its, "pair_evaluations": pair_evals,
+                    "trial": trial,
+                    "adjustments": attempt,
+                    "fire_iterations": fire_its,
+                    "newton_iterations": newton_its,
+                    "pair_evaluations": pair_evals,
                     "dP_dphi": slope,
                 }
             base_pos, base_lo, base_D = trial.result.positions, trial.result.positions_lo, D
@@ -260,14 +316,26 @@ def _make_step(settings, k, P_target, box_length, found, seconds) -> dict:
     r = trial.result
     _, _, count = count_contacts(r.positions, trial.diameters, box_length)
     return {
-        "k": int(k), "box_length": float(box_length), "P_target": float(P_target), "P": float(trial.P),
-        "p_ohern": float(trial.P / (2 * trial.vp)), "phi": float(trial.phi), "energy": float(r.energy),
-        "residual": float(r.residual), "n_stable": int(count.n_stable), "n_contacts": int(count.n_contacts),
-        "delta_z": int(count.delta_z), "fire_iterations": int(found["fire_iterations"]),
-        "newton_iterations": int(found["newton_iterations"]), "seconds": float(seconds),
-        "adjustments": int(found["adjustments"]), "dP_dphi": float(found["dP_dphi"]),
+        "k": int(k),
+        "box_length": float(box_length),
+        "P_target": float(P_target),
+        "P": float(trial.P),
+        "p_ohern": float(trial.P / (2 * trial.vp)),
+        "phi": float(trial.phi),
+        "energy": float(r.energy),
+        "residual": float(r.residual),
+        "n_stable": int(count.n_stable),
+        "n_contacts": int(count.n_contacts),
+        "delta_z": int(count.delta_z),
+        "fire_iterations": int(found["fire_iterations"]),
+        "newton_iterations": int(found["newton_iterations"]),
+        "seconds": float(seconds),
+        "adjustments": int(found["adjustments"]),
+        "dP_dphi": float(found["dP_dphi"]),
         "pair_evaluations": int(found["pair_evaluations"]),
-        "positions": r.positions, "positions_lo": r.positions_lo, "diameters": trial.diameters,
+        "positions": r.positions,
+        "positions_lo": r.positions_lo,
+        "diameters": trial.diameters,
     }
 
 
@@ -282,7 +350,9 @@ def initial_step(settings: LadderSettings) -> dict:
     options = _options(settings)
     fire_its = newton_its = evals = 0
     for _ in range(40):
-        trial = _Trial(_minimize(settings, positions, None, D, L, settings.P_start, options), D, L, d)
+        trial = _Trial(
+            _minimize(settings, positions, None, D, L, settings.P_start, options), D, L, d
+        )
         fire_its += trial.result.fire_iterations
         newton_its += trial.result.newton_iterations
         evals += trial.result.pair_evaluations
@@ -290,10 +360,16 @@ def initial_step(settings: LadderSettings) -> dict:
             break
         D = D * 1.02 ** (1.0 / d)  # small systems jam at a higher phi than phi_J(N -> inf)
     else:
-        raise ConvergenceError(f"{_describe(settings, settings.P_start)}: random start never jammed")
+        raise ConvergenceError(
+            f"{_describe(settings, settings.P_start)}: random start never jammed"
+        )
     start = {
-        "positions": trial.result.positions, "positions_lo": trial.result.positions_lo,
-        "diameters": D, "box_length": L, "phi": trial.phi, "P": trial.P,
+        "positions": trial.result.positions,
+        "positions_lo": trial.result.positions_lo,
+        "diameters": D,
+        "box_length": L,
+        "phi": trial.phi,
+        "P": trial.P,
     }
     slope = 1.23 / d * 1.3
     found = target_pressure(settings, start, settings.P_start, slope)
@@ -315,88 +391,62 @@ def next_step(settings: LadderSettings, previous: dict, before: dict | None, k: 
         slope = 1.23 / settings.d
     P_target = settings.pressure(k)
     found = target_pressure(settings, previous, P_target, slope)
-    return _make_step(settings, k, P_target, previous["box_length"], found, time.perf_counter() - t0)
-
-
-# --- checkpoint ------------------------------------------------------------------------
-
-def _step_name(k: int) -> str:
-    return f"k{k:+05d}"
-
-
-def partial_dir(out: str | Path) -> Path:
-    out = Path(out)
-    return out.with_name(out.name + ".partial")
-
-
-def _write_step_group(group, step: dict) -> None:
-    for name in ("positions", "positions_lo", "diameters"):
-        data = np.asarray(step[name], dtype=np.float64)
-        group.create_dataset(name, data=data, chunks=True, compression="gzip", compression_opts=4, shuffle=True)
-    for name, _ in SCALAR_FIELDS:
-        group.attrs[name] = step[name]
-
-
-def _read_step_group(group) -> dict:
-    step = {name: group.attrs[name].item() for name, _ in SCALAR_FIELDS}
-    for name in ("positions", "positions_lo", "diameters"):
-        step[name] = group[name][()]
-    return step
-
-
-def _save_checkpoint(settings, folder: Path, step: dict, record) -> None:
-    with hdf5_atomic(folder / f"{_step_name(step['k'])}.h5", STEP_KIND, record) as f:
-        f.attrs["settings"] = canonical_json(settings.as_dict())
-        _write_step_group(f.create_group("step"), step)
-
-
-def _load_checkpoint(settings, folder: Path) -> dict[int, dict]:
-    steps = {}
-    if not folder.is_dir():
-        return steps
-    want = canonical_json(settings.as_dict())
-    for path in sorted(folder.glob("k*.h5")):
-        with open_hdf5(path, STEP_KIND) as f:
-            if f.attrs["settings"] != want:
-                raise ValueError(
-                    f"{path}: checkpoint of other ladder settings ({f.attrs['settings']});"
-                    f" expected {want}. Remove {folder} to start afresh."
-                )
-            step = _read_step_group(f["step"])
-        steps[step["k"]] = step
-    return steps
+    return _make_step(
+        settings, k, P_target, previous["box_length"], found, time.perf_counter() - t0
+    )
 
 
 # --- the ladder ------------------------------------------------------------------------
 
-def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | None = None,
-               log=print, stop_after: int | None = None) -> Path:
+
+def run_ladder(
+    settings: LadderSettings,
+    out: str | Path,
+    config_hash: str | None = None,
+    log=print,
+    stop_after: int | None = None,
+    resume: bool = True,
+) -> Path:
     """Run (or resume) the ladder and write the series to ``out``.
 
-    ``stop_after`` (for tests) stops with SystemExit after that many new steps.
+    ``resume=False`` discards saved steps and starts afresh; saved steps of other
+    settings are refused (:class:`jamming.io.SettingsMismatch`) unless so. ``stop_after``
+    (for tests) stops with SystemExit after that many new steps.
     """
     out = Path(out)
-    folder = partial_dir(out)
-    folder.mkdir(parents=True, exist_ok=True)
     record = provenance(config_hash, settings.seed, ladder_settings=settings.as_dict())
-    steps = _load_checkpoint(settings, folder)
-    if steps:
-        log(f"resuming from {len(steps)} checkpointed steps in {folder}")
-    new = 0
+    with StepStore(out, KIND, settings.as_dict(), record, resume=resume) as store:
+        steps = store.load()
+        if steps:
+            log(f"resuming from {len(steps)} checkpointed steps in {store.folder}")
+        new = 0
 
-    def done(step):
-        nonlocal new
-        _save_checkpoint(settings, folder, step, record)
-        steps[step["k"]] = step
-        new += 1
-        log(
-            f"k={step['k']:+d} P={step['P']:.6g} (target {step['P_target']:.6g}) phi={step['phi']:.8f}"
-            f" dZ={step['delta_z']} residual={step['residual']:.2e} fire={step['fire_iterations']}"
-            f" newton={step['newton_iterations']} adjust={step['adjustments']} {step['seconds']:.2f}s"
+        def done(step):
+            nonlocal new
+            store.save(step["k"], step)
+            steps[step["k"]] = step
+            new += 1
+            log(
+                f"k={step['k']:+d} P={step['P']:.6g} (target {step['P_target']:.6g}) phi={step['phi']:.8f}"
+                f" dZ={step['delta_z']} residual={step['residual']:.2e} fire={step['fire_iterations']}"
+                f" newton={step['newton_iterations']} adjust={step['adjustments']} {step['seconds']:.2f}s"
+            )
+            if stop_after is not None and new >= stop_after:
+                raise SystemExit(f"stopped after {new} steps (stop_after)")
+
+        low_end = _climb(settings, steps, done, log)
+        keep = sorted(kk for kk in steps if kk <= settings.k_max() and kk >= min(steps))
+        complete = low_end in ("delta_z", "plateau", "unjammed")
+        write_series(
+            settings, out, [steps[kk] for kk in keep], record, complete=complete, low_end=low_end
         )
-        if stop_after is not None and new >= stop_after:
-            raise SystemExit(f"stopped after {new} steps (stop_after)")
+        store.discard()
+    return out
 
+
+def _climb(settings: LadderSettings, steps: dict[int, dict], done, log) -> str:
+    """Every step of the ladder not yet in ``steps`` (``done`` saves each one); returns
+    why the way down stopped (``low_end``)."""
     if 0 not in steps:
         done(initial_step(settings))
     # Down: until Delta Z reaches stop_delta_z, or the contact network has not changed
@@ -404,13 +454,15 @@ def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | Non
     # so Delta Z stays where it is as P -> 0; seen at N = 256 in 2D with Delta Z = 1 from
     # P = 1e-5 to 1e-8), or the next target is below P_floor.
     k = 0
-    low_end = ""
     while True:
         if steps[k]["delta_z"] <= settings.stop_delta_z:
             low_end = "delta_z"
             break
         run = [steps.get(k + i) for i in range(settings.plateau_steps() + 1)]
-        if all(r is not None for r in run) and len({(r["n_contacts"], r["n_stable"]) for r in run}) == 1:
+        if (
+            all(r is not None for r in run)
+            and len({(r["n_contacts"], r["n_stable"]) for r in run}) == 1
+        ):
             low_end = "plateau"
             log(
                 f"low end: contact network unchanged over {settings.plateau_decades:g} decades of P"
@@ -420,7 +472,8 @@ def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | Non
         if settings.pressure(k - 1) < settings.P_floor:
             warnings.warn(
                 f"{_describe(settings, settings.pressure(k - 1))}: below P_floor={settings.P_floor:g}"
-                f" with Delta Z={steps[k]['delta_z']} still > {settings.stop_delta_z}; low end not reached"
+                f" with Delta Z={steps[k]['delta_z']} still > {settings.stop_delta_z}; low end not reached",
+                stacklevel=2,
             )
             low_end = "floor"
             break
@@ -431,87 +484,14 @@ def run_ladder(settings: LadderSettings, out: str | Path, config_hash: str | Non
                 # the target exists on no branch reachable from here: the packing unjams
                 # on the way to it; the low end is step k (recomputed alike on resume)
                 low_end = "unjammed"
-                log(f"low end: {exc}; the way down ends at k={k} with Delta Z={steps[k]['delta_z']}")
+                log(
+                    f"low end: {exc}; the way down ends at k={k} with Delta Z={steps[k]['delta_z']}"
+                )
                 break
             done(step)
         k -= 1
-    reached_low = low_end in ("delta_z", "plateau", "unjammed")
     # Up: k = 1 .. k_max.
     for k in range(1, settings.k_max() + 1):
         if k not in steps:
             done(next_step(settings, steps[k - 1], steps.get(k - 2) if k >= 2 else None, k))
-    keep = sorted(kk for kk in steps if kk <= settings.k_max() and kk >= min(steps))
-    _write_series(settings, out, [steps[kk] for kk in keep], record, complete=reached_low, low_end=low_end)
-    shutil.rmtree(folder)
-    return out
-
-
-def _write_series(settings, out: Path, steps: list[dict], record, complete: bool, low_end: str) -> None:
-    table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
-    with hdf5_atomic(out, KIND, record) as f:
-        for key in ("d", "N", "seed", "P_start", "n_per_decade", "convention", "P_max", "P_floor",
-                    "P_tolerance", "residual_tolerance", "stop_delta_z", "plateau_decades"):
-            f.attrs[key] = getattr(settings, key)
-        f.attrs["complete"] = bool(complete)
-        f.attrs["low_end"] = low_end
-        group = f.create_group("steps")
-        for row, step in enumerate(steps):
-            _write_step_group(group.create_group(_step_name(step["k"])), step)
-            for name, _ in SCALAR_FIELDS:
-                table[row][name] = step[name]
-        f.create_dataset("table", data=table, chunks=True, compression="gzip", compression_opts=4)
-
-
-# --- reader ----------------------------------------------------------------------------
-
-class PackingSeries:
-    """A ladder series file: ``.table`` (sorted by P), ``.attrs``, ``.packing(k)``,
-    ``.step(k)`` (every field of step k, ``positions_lo`` included)."""
-
-    def __init__(self, path: str | Path):
-        import pandas as pd
-
-        self.path = Path(path)
-        with open_hdf5(self.path, KIND) as f:
-            self.attrs = {
-                key: (value.decode() if isinstance(value, bytes) else (value.item() if hasattr(value, "item") else value))
-                for key, value in f.attrs.items()
-            }
-            table = f["table"][()]
-        self.table = pd.DataFrame(table).sort_values("P").reset_index(drop=True)
-
-    @property
-    def ks(self) -> list[int]:
-        return [int(k) for k in self.table["k"]]
-
-    def _group(self, f, k: int):
-        name = _step_name(int(k))
-        if name not in f["steps"]:
-            raise KeyError(f"{self.path}: no ladder step k={k} (steps: {sorted(self.ks)})")
-        return f["steps"][name]
-
-    def packing(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
-        """(positions (N, d) float64, diameters (N,), box_length) of step k."""
-        with open_hdf5(self.path, KIND) as f:
-            g = self._group(f, k)
-            return g["positions"][()], g["diameters"][()], float(g.attrs["box_length"])
-
-    def packing_extended(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
-        """As :meth:`packing`, positions as longdouble positions + positions_lo.
-
-        Rounded to longdouble (64-bit mantissa on x86) that is ~1e-19 L, enough for
-        force balance to ~1e-12 at P >= 1e-6; the exact double-double pair is in
-        :meth:`step` and :func:`jamming.packings.minimize.contact_forces` uses it.
-        """
-        with open_hdf5(self.path, KIND) as f:
-            g = self._group(f, k)
-            x = extended_positions(g["positions"][()], g["positions_lo"][()])
-            return x, g["diameters"][()], float(g.attrs["box_length"])
-
-    def step(self, k: int) -> dict:
-        with open_hdf5(self.path, KIND) as f:
-            return _read_step_group(self._group(f, k))
-
-
-def load_series(path: str | Path) -> PackingSeries:
-    return PackingSeries(path)
+    return low_end

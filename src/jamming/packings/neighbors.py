@@ -19,16 +19,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from jamming.packings.space import image_count, minimum_image_component
+
 DEFAULT_SKIN = 0.3  # in units of the smallest diameter
 
 
-@njit(cache=True)
-def _pair_close(positions, diameters, box_length, i, j, skin):
+# inlined into the O(N^2) loop (called, it cost the d = 5 build 1.3-1.4x)
+@njit(inline="always", cache=True)
+def _pair_close(positions, diameters, box_length, inverse_box, i, j, skin):
     d = positions.shape[1]
     r2 = 0.0
     for a in range(d):
-        dx = positions[j, a] - positions[i, a]
-        dx -= box_length * np.floor(dx / box_length + 0.5)
+        dx = minimum_image_component(positions[j, a] - positions[i, a], box_length, inverse_box)
         r2 += dx * dx
     cut = 0.5 * (diameters[i] + diameters[j]) + skin
     return r2 < cut * cut
@@ -47,12 +49,13 @@ def _grow(pairs, k, need):
 @njit(cache=True)
 def _brute_force_pairs(positions, diameters, box_length, skin):
     n = positions.shape[0]
+    inverse_box = 1.0 / box_length
     # one pass into a growable buffer (doubling), already sorted by (i, j)
     pairs = np.empty((8 * n + 16, 2), dtype=np.int64)
     k = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if _pair_close(positions, diameters, box_length, i, j, skin):
+            if _pair_close(positions, diameters, box_length, inverse_box, i, j, skin):
                 if k >= pairs.shape[0]:
                     pairs = _grow(pairs, k, k + 1)
                 pairs[k, 0] = i
@@ -72,9 +75,9 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
     n, d = positions.shape
     n_cells = m**d
     cell = np.empty(n, dtype=np.int64)
-    # wrapped copy: separations of wrapped positions need at most one shift by L
+    # wrapped copy: the cells need positions in [0, L)
     xw = np.empty((n, d))
-    half = 0.5 * box_length
+    inverse_box = 1.0 / box_length
     for i in range(n):
         c = 0
         stride = 1
@@ -136,21 +139,17 @@ def _cell_pairs(positions, diameters, box_length, skin, m):
         for o in range(n_off):
             c = around[ci, o]
             # members of a cell are in ascending order: skip to the first j > i
-            q = start[c]
+            first = start[c]
             end = start[c + 1]
-            while q < end and order[q] <= i:
-                q += 1
-            for q in range(q, end):
+            while first < end and order[first] <= i:
+                first += 1
+            for q in range(first, end):
                 j = order[q]
                 cut = 0.5 * (diameters[i] + diameters[j]) + skin
                 cut2 = cut * cut
                 r2 = 0.0
                 for a in range(d):
-                    dx = xw[j, a] - xw[i, a]
-                    if dx > half:
-                        dx -= box_length
-                    elif dx < -half:
-                        dx += box_length
+                    dx = minimum_image_component(xw[j, a] - xw[i, a], box_length, inverse_box)
                     r2 += dx * dx
                 if r2 < cut2:
                     buf[nb] = j
@@ -221,7 +220,7 @@ def pair_table(positions, diameters, box_length, pairs):
         r2 = 0.0
         for a in range(d):
             t = positions[j, a] - positions[i, a]
-            shift[a] = -box_length * np.floor(t * inverse_box + 0.5)
+            shift[a] = -box_length * image_count(t, inverse_box)
             r2 += (t + shift[a]) ** 2
         w = 2.0 / (diameters[i] + diameters[j])
         key = r2 * w * w

@@ -1,6 +1,6 @@
 """Harmonic soft-sphere energy, forces, pressure and Hessian in a periodic box.
 
-Two unit conventions, one switch (SCIENCE.md section 1):
+Two unit conventions, one switch (docs/science.md section 1):
 
 - ``"paper"`` (Corwin lab, the paper's P): U = sum_pairs (1 - r/s)^2,
   f = (2/s)(1 - r/s), P = Vp/(d V) * sum f r with Vp the mean particle volume of the
@@ -20,7 +20,6 @@ This module must not move particles or decide what a rattler is.
 
 from __future__ import annotations
 
-
 import numpy as np
 import scipy.sparse as sp
 from numba import carray, njit, types
@@ -29,6 +28,7 @@ from numba.extending import intrinsic
 
 from jamming.constants import unit_ball_volume
 from jamming.packings.neighbors import build_pairs
+from jamming.packings.space import minimum_image_component
 
 CONVENTIONS = ("paper", "ohern")
 
@@ -67,8 +67,7 @@ def harmonic_forces(positions, diameters, box_length, pairs, forces):
         s = 0.5 * (diameters[i] + diameters[j])
         r2 = 0.0
         for a in range(d):
-            t = positions[j, a] - positions[i, a]
-            t -= box_length * np.floor(t * inverse_box + 0.5)
+            t = minimum_image_component(positions[j, a] - positions[i, a], box_length, inverse_box)
             dx[a] = t
             r2 += t * t
         if r2 >= s * s:
@@ -137,8 +136,7 @@ def _make_table_forces(dim: int):
                 r2 = 0.0
                 if minimum_image:
                     for a in range(dim):
-                        t = x[j * dim + a] - xi[a]
-                        t -= box_length * np.floor(t * inverse_box + 0.5)
+                        t = minimum_image_component(x[j * dim + a] - xi[a], box_length, inverse_box)
                         dx[a] = t
                         r2 += t * t
                 else:
@@ -194,7 +192,9 @@ def compile_per_dimension(function, dim: int):
     reassociation every sum keeps its order.
     """
     function.__name__ = f"{function.__name__}_{dim}"
-    function.__qualname__ = f"{function.__qualname__.split('.<locals>.')[0]}_{dim}.{function.__name__}"
+    function.__qualname__ = (
+        f"{function.__qualname__.split('.<locals>.')[0]}_{dim}.{function.__name__}"
+    )
     return njit(cache=True, error_model="numpy", boundscheck=False, fastmath={"contract"})(function)
 
 
@@ -209,7 +209,9 @@ _table_forces_8 = _make_table_forces(8)
 
 
 @njit(cache=True)
-def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forces, velocities, box_length):
+def table_forces(
+    positions, row_start, partner, image_shift, inverse_sigma, forces, velocities, box_length
+):
     """harmonic_forces from a pair table (jamming.packings.neighbors.pair_table), 2 <= d <= 8.
 
     Fills ``forces`` (N, d); returns (U, sum f, n_contacts, max_i |F_i|^2, F.F, F.v,
@@ -221,8 +223,14 @@ def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forc
     """
     n, d = positions.shape
     args = (
-        positions.reshape(n * d), row_start, partner, image_shift, inverse_sigma,
-        forces.reshape(n * d), velocities.reshape(velocities.shape[0] * d), box_length,
+        positions.reshape(n * d),
+        row_start,
+        partner,
+        image_shift,
+        inverse_sigma,
+        forces.reshape(n * d),
+        velocities.reshape(velocities.shape[0] * d),
+        box_length,
     )
     if d == 2:
         return _table_forces_2(*args)
@@ -245,6 +253,7 @@ def table_forces(positions, row_start, partner, image_shift, inverse_sigma, forc
 def harmonic_energy(positions, diameters, box_length, pairs):
     """Paper convention energy and virial sum f r, without forces."""
     d = positions.shape[1]
+    inverse_box = 1.0 / box_length
     energy = 0.0
     virial = 0.0
     for q in range(pairs.shape[0]):
@@ -253,8 +262,7 @@ def harmonic_energy(positions, diameters, box_length, pairs):
         s = 0.5 * (diameters[i] + diameters[j])
         r2 = 0.0
         for a in range(d):
-            dx = positions[j, a] - positions[i, a]
-            dx -= box_length * np.floor(dx / box_length + 0.5)
+            dx = minimum_image_component(positions[j, a] - positions[i, a], box_length, inverse_box)
             r2 += dx * dx
         if r2 >= s * s:
             continue
@@ -274,6 +282,7 @@ def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False, gau
     stress term -(f/r)(I - n n^T), keeping the positive k n n^T part only.
     """
     n, d = positions.shape
+    inverse_box = 1.0 / box_length
     n_c = 0
     for q in range(pairs.shape[0]):
         i = pairs[q, 0]
@@ -281,8 +290,7 @@ def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False, gau
         s = 0.5 * (diameters[i] + diameters[j])
         r2 = 0.0
         for a in range(d):
-            dx = positions[j, a] - positions[i, a]
-            dx -= box_length * np.floor(dx / box_length + 0.5)
+            dx = minimum_image_component(positions[j, a] - positions[i, a], box_length, inverse_box)
             r2 += dx * dx
         if all_pairs or r2 < s * s:
             n_c += 1
@@ -298,8 +306,7 @@ def hessian_blocks(positions, diameters, box_length, pairs, all_pairs=False, gau
         s = 0.5 * (diameters[i] + diameters[j])
         r2 = 0.0
         for a in range(d):
-            dx = positions[j, a] - positions[i, a]
-            dx -= box_length * np.floor(dx / box_length + 0.5)
+            dx = minimum_image_component(positions[j, a] - positions[i, a], box_length, inverse_box)
             nvec[a] = dx
             r2 += dx * dx
         if r2 >= s * s and not all_pairs:
@@ -350,14 +357,20 @@ def energy_and_forces(positions, diameters, box_length, convention: str = "paper
     positions, diameters, box_length = _prepare(positions, diameters, box_length)
     forces = np.empty_like(positions)
     energy, _, _, _ = harmonic_forces(
-        positions, diameters, box_length, _all_contact_pairs(positions, diameters, box_length), forces
+        positions,
+        diameters,
+        box_length,
+        _all_contact_pairs(positions, diameters, box_length),
+        forces,
     )
     if convention == "ohern":
         return 0.5 * energy, 0.5 * forces
     return energy, forces
 
 
-def pressure_from_virial(virial: float, diameters, box_length: float, d: int, convention: str) -> float:
+def pressure_from_virial(
+    virial: float, diameters, box_length: float, d: int, convention: str
+) -> float:
     """P from the paper-convention sum f r (paper), or p_ohern (ohern)."""
     volume = float(box_length) ** d
     if convention == "ohern":
@@ -365,7 +378,9 @@ def pressure_from_virial(virial: float, diameters, box_length: float, d: int, co
     return mean_particle_volume(diameters, d) * virial / (d * volume)
 
 
-def energy_and_pressure(positions, diameters, box_length, convention: str = "paper") -> tuple[float, float]:
+def energy_and_pressure(
+    positions, diameters, box_length, convention: str = "paper"
+) -> tuple[float, float]:
     """(energy, pressure) of a packing: (U, P) for "paper", (U_ohern, p_ohern) for "ohern"."""
     _check_convention(convention)
     positions, diameters, box_length = _prepare(positions, diameters, box_length)

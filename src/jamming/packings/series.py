@@ -1,0 +1,184 @@
+"""The packings series file of one (d, N, seed) ladder: its writer and its reader.
+
+Kind ``packings_series``, at ``results/packings/d{d}/N{N}/seed{seed}.h5`` (layout:
+docs/contracts.md). Root attributes: provenance, ``d``, ``N``, ``seed``, the ladder
+settings (one attribute per settings key that the readers use, and all of them as
+canonical JSON in ``settings``), ``complete`` and ``low_end``. One group
+``steps/k{k:+05d}`` per ladder step (datasets ``positions``, ``positions_lo``,
+``diameters``; the scalars of :data:`SCALAR_FIELDS` as attributes) and a ``table`` of
+the scalars, one row per step.
+
+What a file is about is read from its attributes, never from its path.
+
+This module must not run the ladder or compute anything from the packings.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from jamming.io import canonical_json, hdf5_atomic, open_hdf5, read_hdf5_provenance
+from jamming.packings.minimize import extended_positions
+
+__all__ = ["KIND", "PackingSeries", "SCALAR_FIELDS", "load_series", "step_name", "write_series"]
+
+KIND = "packings_series"
+ARRAY_FIELDS = ("positions", "positions_lo", "diameters")
+SCALAR_FIELDS = (
+    ("k", np.int64),
+    ("box_length", np.float64),
+    ("P_target", np.float64),
+    ("P", np.float64),
+    ("p_ohern", np.float64),
+    ("phi", np.float64),
+    ("energy", np.float64),
+    ("residual", np.float64),
+    ("n_stable", np.int64),
+    ("n_contacts", np.int64),
+    ("delta_z", np.int64),
+    ("fire_iterations", np.int64),
+    ("newton_iterations", np.int64),
+    ("seconds", np.float64),
+    ("adjustments", np.int64),
+    ("dP_dphi", np.float64),
+    ("pair_evaluations", np.int64),
+)
+# settings copied to root attributes, one each (the readers of later stages use them)
+SETTINGS_ATTRS = (
+    "d",
+    "N",
+    "seed",
+    "P_start",
+    "n_per_decade",
+    "convention",
+    "P_max",
+    "P_floor",
+    "P_tolerance",
+    "residual_tolerance",
+    "stop_delta_z",
+    "plateau_decades",
+)
+
+
+def step_name(k: int) -> str:
+    """Group name of ladder step k (k+0003, k-0012); later stages use the same names."""
+    return f"k{int(k):+05d}"
+
+
+def _write_step_group(group, step: dict) -> None:
+    for name in ARRAY_FIELDS:
+        data = np.asarray(step[name], dtype=np.float64)
+        group.create_dataset(
+            name, data=data, chunks=True, compression="gzip", compression_opts=4, shuffle=True
+        )
+    for name, _ in SCALAR_FIELDS:
+        group.attrs[name] = step[name]
+
+
+def _read_step_group(group) -> dict:
+    step = {name: group.attrs[name].item() for name, _ in SCALAR_FIELDS}
+    for name in ARRAY_FIELDS:
+        step[name] = group[name][()]
+    return step
+
+
+def write_series(
+    settings, out: str | Path, steps: list[dict], record, complete: bool, low_end: str
+) -> Path:
+    """Write the series file atomically; ``settings`` is a LadderSettings."""
+    out = Path(out)
+    table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
+    with hdf5_atomic(out, KIND, record) as f:
+        for key in SETTINGS_ATTRS:
+            f.attrs[key] = getattr(settings, key)
+        f.attrs["settings"] = canonical_json(settings.as_dict())
+        f.attrs["complete"] = bool(complete)
+        f.attrs["low_end"] = low_end
+        group = f.create_group("steps")
+        for row, step in enumerate(steps):
+            _write_step_group(group.create_group(step_name(step["k"])), step)
+            for name, _ in SCALAR_FIELDS:
+                table[row][name] = step[name]
+        f.create_dataset("table", data=table, chunks=True, compression="gzip", compression_opts=4)
+    return out
+
+
+def _open(path: Path):
+    return open_hdf5(path, KIND)
+
+
+def _plain(value):
+    if isinstance(value, bytes):
+        return value.decode()
+    return value.item() if hasattr(value, "item") else value
+
+
+class PackingSeries:
+    """A packings series file: ``.path``, ``.attrs``, ``.table`` (sorted by P), ``.ks``,
+    ``.packing(k)``, ``.packing_extended(k)``, ``.step(k)`` (every field of step k,
+    ``positions_lo`` included).
+
+    ``.attrs`` holds every root attribute (d, N, seed, the settings keys, complete,
+    low_end, provenance_*) and, parsed, ``settings`` (the ladder settings) and
+    ``provenance`` (the provenance record).
+    """
+
+    def __init__(self, path: str | Path):
+        import pandas as pd
+
+        self.path = Path(path)
+        with _open(self.path) as f:
+            self.attrs = {key: _plain(value) for key, value in f.attrs.items()}
+            self.attrs["provenance"] = read_hdf5_provenance(f)
+            table = f["table"][()]
+        self.attrs["settings"] = self._settings()
+        self.table = pd.DataFrame(table).sort_values("P").reset_index(drop=True)
+
+    def _settings(self) -> dict:
+        if isinstance(self.attrs.get("settings"), str):
+            return json.loads(self.attrs["settings"])
+        # files of the earlier kind: the full settings are in the provenance record
+        saved = self.attrs["provenance"].get("ladder_settings")
+        if saved:
+            return json.loads(saved)
+        return {key: self.attrs[key] for key in SETTINGS_ATTRS if key in self.attrs}
+
+    @property
+    def ks(self) -> list[int]:
+        return [int(k) for k in self.table["k"]]
+
+    def _group(self, f, k: int):
+        name = step_name(int(k))
+        if name not in f["steps"]:
+            raise KeyError(f"{self.path}: no ladder step k={k} (steps: {sorted(self.ks)})")
+        return f["steps"][name]
+
+    def packing(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """(positions (N, d) float64, diameters (N,), box_length) of step k."""
+        with _open(self.path) as f:
+            g = self._group(f, k)
+            return g["positions"][()], g["diameters"][()], float(g.attrs["box_length"])
+
+    def packing_extended(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """As :meth:`packing`, positions as longdouble positions + positions_lo.
+
+        Rounded to longdouble (64-bit mantissa on x86) that is ~1e-19 L, enough for
+        force balance to ~1e-12 at P >= 1e-6; the exact double-double pair is in
+        :meth:`step` and :func:`jamming.packings.minimize.contact_forces` uses it.
+        """
+        with _open(self.path) as f:
+            g = self._group(f, k)
+            x = extended_positions(g["positions"][()], g["positions_lo"][()])
+            return x, g["diameters"][()], float(g.attrs["box_length"])
+
+    def step(self, k: int) -> dict:
+        with _open(self.path) as f:
+            return _read_step_group(self._group(f, k))
+
+
+def load_series(path: str | Path) -> PackingSeries:
+    """Read a packings series file (raises FileFormatError for a foreign file)."""
+    return PackingSeries(path)
