@@ -2,6 +2,8 @@
 #   make figures   build .venv from envs/, run the default scene, write the report
 #   make test      build .venv from envs/, then tests, lint, format check, dry runs
 # Everything else here is a helper of those two or a benchmark.
+# Another scene: make figures SCENE=configs/paper.yaml (a missing file stops at once, in one
+# line; snakemake itself would answer a missing --configfile with a long traceback).
 
 PYTHON ?= python3
 VENV := .venv
@@ -9,6 +11,12 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CORES ?= 2
 SCENES := config.yaml configs/ci.yaml configs/paper.yaml
+SCENE ?= config.yaml
+ifneq ($(filter figures report docs,$(MAKECMDGOALS)),)
+ifeq ($(wildcard $(SCENE)),)
+$(error scene file '$(SCENE)' not found (SCENE=...; the scenes: $(SCENES)))
+endif
+endif
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export MPLBACKEND := Agg
 
@@ -23,17 +31,17 @@ $(STAMP): envs/requirements.txt pyproject.toml
 	touch $(STAMP)
 
 figures: $(STAMP)
-	$(BIN)/snakemake --cores $(CORES) --configfile config.yaml
-	$(BIN)/snakemake --cores 1 --configfile config.yaml --report results/report.html
+	$(BIN)/snakemake --cores $(CORES) --configfile $(SCENE)
+	$(BIN)/snakemake --cores 1 --configfile $(SCENE) --report results/report.html
 
 report: $(STAMP)
-	$(BIN)/snakemake --cores 1 --configfile config.yaml --report results/report.html
+	$(BIN)/snakemake --cores 1 --configfile $(SCENE) --report results/report.html
 
 # The numbers and figures of README.md and docs/ from a run of the default scene
 # (rule `docs`, workflow/rules/docs.smk; blocks whose source is missing stay as they are).
 docs: $(STAMP)
-	$(BIN)/snakemake --cores $(CORES) --configfile config.yaml
-	$(BIN)/snakemake --cores $(CORES) docs --configfile config.yaml
+	$(BIN)/snakemake --cores $(CORES) --configfile $(SCENE)
+	$(BIN)/snakemake --cores $(CORES) docs --configfile $(SCENE)
 
 test: $(STAMP) lint format-check dryrun
 	$(BIN)/python -m pytest -n $(CORES) --timeout 900

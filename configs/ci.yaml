@@ -7,6 +7,8 @@ systems:
 packing:
   P_start: 1.0e-2
   P_max: 3.0e-2
+  # below the N = 32 isostatic point (~1e-3), so the isostatic continuation runs too
+  P_min: 1.0e-5
   n_per_decade: 5
 figure1: {d: 2, N: 12, seed: 0}
 localpressure:
@@ -14,6 +16,7 @@ localpressure:
   n_clusters: 200
 forcevolume:
   max_delta_z: 12
+  max_per_delta_z: 2
   exact_max_delta_z: 5
   n_runs: 2
   n_particles: 200

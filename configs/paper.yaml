@@ -19,6 +19,12 @@ systems:
 packing:
   P_start: 1.0e-2
   P_max: 1.0
+  # Fig. 3 reaches x = P/P_c ~ 3e-5 at N = 256 (P ~ 1e-7) and ~1e-6 at N = 4096
+  # (P ~ 5e-10), 1-2 decades below where Delta Z first reaches 0, which falls as 1/N^2
+  # (~3e-6 at N = 256, d = 3; ~1e-8 at N = 4096): P_min = 1e-7 and 1.5 decades below
+  # that point reach both (docs/stages/packings.md).
+  P_min: 1.0e-7
+  isostatic_decades: 1.5
   n_per_decade: 100
   P_tolerance: 1.0e-5
   residual_tolerance: 1.0e-10
@@ -26,10 +32,15 @@ localpressure:
   m: 50
   n_clusters: 10000
 forcevolume:
-  max_delta_z: 100
+  # What Fig. 2, the gamma/C fits and the entropy comparison need: every Delta Z up to 40
+  # (40 e-folds of V_f), at most 2 packings per Delta Z per series (40 per Delta Z over the
+  # 20 seeds), 4 runs of 250 particles. Delta Z = 100 is an option (max_delta_z here and
+  # rigidity.sss_max_delta_z): its cost per step is in docs/stages/forcevolume.md.
+  max_delta_z: 40
+  max_per_delta_z: 2
   exact_max_delta_z: 6
   n_runs: 4
-  n_particles: 2000
+  n_particles: 250
 rigidity:
   sss_max_delta_z: 100
 angoricity:

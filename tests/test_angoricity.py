@@ -24,7 +24,6 @@ from jamming.angoricity import (
     angoricity_curve,
     chain,
     fit_angoricity,
-    fit_curve,
     load_curve,
     load_fit,
     logistic_newton,
@@ -397,14 +396,16 @@ def test_analyze_many_series_bootstrap_and_outputs(tmp_path):
     # Reference: the lowest step every series reached (k = 1), where alpha = 0 exactly.
     assert doc["reference_k"] == 1 and main["alpha"].iloc[1] == 0.0 and main["alpha"].iloc[0] > 0
     assert main["step_n_series"].iloc[1] == 5 and main["step_n_series"].iloc[2] == 6
+    # alpha_err is the error of alpha - offset (the offset refitted in every replicate):
+    # defined at every step, the reference included, and honest against the truth, which
+    # has no offset: alpha_true = A (1/P + 1/sqrt(P_c P)).
     err = main["alpha_err"].to_numpy()
-    assert err[1] == 0 and np.all(err[[0] + list(range(2, 21))] > 0)
-    # Independent samples here, so the iid step errors are right and the bootstrap spread
-    # of alpha sits a little below their random-walk sum (chained errors partly
-    # telescope: measured 0.76 of it on gamma ladders).
-    walk = np.sqrt(np.cumsum(main["step_value_err"].iloc[2:] ** 2))
-    ratio = main["alpha_err"].iloc[2:] / walk
-    assert 0.5 < ratio.median() < 1.1
+    assert np.all(np.isfinite(err) & (err > 0))
+    z = (main["alpha"].to_numpy() - doc["offset"] - ladder_alpha(main["P"].to_numpy())) / err
+    assert 0.25 < np.median(np.abs(z)) < 1.3
+    # Independent samples here: the bootstrap SD of each difference is about its iid error.
+    ratio = main["step_value_boot_err"].iloc[2:] / main["step_value_err"].iloc[2:]
+    assert 0.6 < ratio.median() < 1.4
     assert doc["main_estimator"] == "logistic" and doc["A"] == doc["estimators"]["logistic"]["A"]
     assert doc["A"] == pytest.approx(A_TRUE, rel=0.05)
     assert doc["A_over_dm"] == pytest.approx(doc["A"] / 100)
@@ -426,17 +427,10 @@ def test_single_series_says_so_instead_of_a_small_error():
     )
     assert frame["alpha_err"].isna().all() and doc["A_err"] is None and doc["P_c_err"] is None
     assert "one series" in doc["note"] and doc["n_series"] == 1
-
-
-def test_fit_curve_bootstrap_intervals_cover_truth():
-    rng = np.random.default_rng(24)
-    P = np.logspace(-4, -2, 21)
-    ens = Ensemble(np.arange(21), P, [gamma_ladder(rng, P, 500) for _ in range(10)])
-    curve = angoricity_curve(ens, "variance", n_bootstrap=100, rng=rng)
-    out = fit_curve(curve, d=2, m=50)
-    assert out["A_ci"][0] < A_TRUE < out["A_ci"][1]
-    assert out["P_c_ci"][0] < PC_TRUE < out["P_c_ci"][1]
-    assert out["A_err"] == pytest.approx(A_TRUE * 0.01 * math.sqrt(5000 / 5000), rel=1.0)
+    # No honest noise model: the range is not tested (no warning that the model fails),
+    # and chi^2/dof is said to measure the clusters' inflation, not the model.
+    assert doc["fit_range"]["found_from_data"] is False and "not tested" in doc["note"]
+    assert not any("holds over no range" in w or "chi2/dof" in w for w in doc["warnings"])
 
 
 def test_cli_angoricity_end_to_end(tmp_path):
@@ -494,7 +488,7 @@ def test_cli_angoricity_end_to_end(tmp_path):
     assert {"estimator", "P", "alpha", "alpha_err", "n_series"} <= set(frame.columns)
     doc = json.loads(fit.read_text())
     assert doc["jamming_kind"] == "angoricity_fit" and doc["N"] == 256 and doc["d"] == 2
-    assert doc["fit_P_max"] == 1e-2 and doc["A_err"] is not None
+    assert doc["fit_P_cap"] == 1e-2 and doc["fit_P_max"] <= 1e-2 and doc["A_err"] is not None
     # Bad input: main estimator not computed.
     assert (
         main(

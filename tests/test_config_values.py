@@ -38,7 +38,8 @@ def test_a_string_that_is_not_a_number_is_refused_with_how_to_write_it():
     "section,key",
     [
         ("packing", "P_max"),
-        ("packing", "plateau_decades"),
+        ("packing", "isostatic_decades"),
+        ("packing", "P_min"),
         ("packing", "P_tolerance"),
         ("packing", "residual_tolerance"),
         ("scaling", "B_min_PN2"),

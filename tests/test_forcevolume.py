@@ -518,15 +518,16 @@ def test_interrupted_series_equals_uninterrupted_one(tmp_path):
         0
     ]  # k = 6 > exact_max_delta_z + 1: rare_event
 
+    def kill():
+        raise KeyboardInterrupt  # the job is killed while it computes this step
+
     def steps(stop_at=None):
         for k, P, dz, flag, get in [
             (2, 5e-2, 5, "", lambda: rare),
             *_steps()[:4],
             (-4, 4e-4, 5, "", lambda: rare),
         ]:
-            if k == stop_at:
-                raise KeyboardInterrupt
-            yield k, P, dz, flag, get
+            yield k, P, dz, flag, (kill if k == stop_at else get)
 
     source = {"source_sha256": "a"}
     whole = forcevolume_series(steps(), tmp_path / "a.csv", {}, settings, ATTRS, source=source)
@@ -590,7 +591,7 @@ def test_command_line(tmp_path, monkeypatch, capsys):
     )
     monkeypatch.setattr(rigidity, "load_rigidity", lambda path: series)
     src = tmp_path / "in.h5"
-    src.write_bytes(b"")
+    _rigidity_stub(src, series.attrs)  # the command reads d, N of its input before the work
     out = tmp_path / "out.csv"
     assert (
         cli.main(
@@ -617,3 +618,11 @@ def test_command_line(tmp_path, monkeypatch, capsys):
     assert cli.main(["forcevolume", str(src), str(out), "--seed", "2"]) == 2
     assert "differs from the seed 1" in capsys.readouterr().err
     assert cli.main(["forcevolume", str(tmp_path / "nope.h5"), str(out)]) == 2
+
+
+def _rigidity_stub(path, attrs):
+    """An HDF5 file of kind rigidity_series holding only d and N (the data is monkeypatched)."""
+    from jamming.io import hdf5_atomic, provenance
+
+    with hdf5_atomic(path, "rigidity_series", provenance(None, attrs["seed"])) as f:
+        f.attrs["d"], f.attrs["N"] = attrs["d"], attrs["N"]

@@ -149,3 +149,184 @@ def test_goodrich_reader_checks_the_file(tmp_path, goodrich_dir):
         f["box"] = box
     with pytest.raises(FileFormatError, match="non-cubic box"):
         load_goodrich(skewed, 0)
+
+
+# ------------------------------------------------------------------ complete files only
+
+
+def _csv(tmp_path, n=6, name="t.csv"):
+    frame = pd.DataFrame({"k": np.arange(n), "P": np.logspace(-4, -2, n), "note": ["a"] * n})
+    return write_csv(tmp_path / name, frame, "forcevolume_series", provenance("h", seed=1)), frame
+
+
+def test_a_csv_records_its_row_count_and_a_cut_one_is_refused(tmp_path):
+    path, frame = _csv(tmp_path)
+    text = path.read_text()
+    assert "# rows: 6\n" in text and text.endswith("\n")
+    back, record = read_csv(path, "forcevolume_series")
+    assert len(back) == 6 and "rows" not in record
+    # cut inside a line: the last line is incomplete
+    path.write_text(text[:-3])
+    with pytest.raises(FileFormatError, match=r"t\.csv: truncated \(its last line is cut off\)"):
+        read_csv(path, "forcevolume_series")
+    # cut at a line end: fewer rows than the header says
+    path.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 1])
+    with pytest.raises(FileFormatError, match="holds 5 data rows, but its header says 6"):
+        read_csv(path, "forcevolume_series")
+    # a row added by hand
+    path.write_text(text + "6,0.5,a\n")
+    with pytest.raises(FileFormatError, match="holds 7 data rows, but its header says 6"):
+        read_csv(path, "forcevolume_series")
+    # cut in the header: no row count
+    path.write_text(text[: text.index("# rows")])
+    with pytest.raises(FileFormatError, match="no '# rows: N' header line"):
+        read_csv(path, "forcevolume_series")
+
+
+def test_an_empty_table_keeps_its_columns(tmp_path):
+    frame = pd.DataFrame({"k": pd.Series(dtype=int), "P": pd.Series(dtype=float)})
+    path = write_csv(tmp_path / "e.csv", frame, "forcevolume_series", provenance("h"))
+    back, _ = read_csv(path, "forcevolume_series")
+    assert back.empty and list(back.columns) == ["k", "P"]
+
+
+def test_numeric_columns_refuse_garbage_by_column_and_row(tmp_path):
+    path, _ = _csv(tmp_path)
+    text = path.read_text().replace("\n2,", "\nbroken,")
+    path.write_text(text)
+    with pytest.raises(FileFormatError, match=r"column 'k' holds 'broken' in data row 3"):
+        read_csv(path, "forcevolume_series", numeric=["k", "P"])
+    back, _ = read_csv(path, "forcevolume_series")  # without the check, the text is kept
+    assert back["k"].iloc[2] == "broken"
+
+
+def test_a_hash_sign_inside_a_value_is_data(tmp_path):
+    frame = pd.DataFrame({"k": [1], "note": ["see #3"]})
+    path = write_csv(tmp_path / "h.csv", frame, "forcevolume_series", provenance("h"))
+    assert read_csv(path, "forcevolume_series")[0]["note"].tolist() == ["see #3"]
+
+
+def test_a_cut_hdf5_or_json_file_is_refused_with_one_line(tmp_path):
+    path = tmp_path / "x.h5"
+    with hdf5_atomic(path, "packings_series", provenance("h")) as f:
+        f["a"] = np.arange(100000.0)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(FileFormatError) as info:
+        open_hdf5(path, "packings_series")
+    assert "x.h5: not a readable HDF5 file" in str(info.value) and "\n" not in str(info.value)
+    doc = write_json(tmp_path / "f.json", {"A": 1.0, "B": [1, 2, 3]}, "angoricity_fit", {})
+    text = doc.read_text()
+    for cut in (text[: len(text) // 2], text[:1], ""):
+        doc.write_text(cut)
+        with pytest.raises(FileFormatError, match=r"f\.json: not valid JSON"):
+            read_json(doc, "angoricity_fit")
+    doc.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(FileFormatError, match="not valid JSON"):
+        read_json(doc, "angoricity_fit")
+    doc.write_text("[1, 2]")
+    with pytest.raises(FileFormatError, match="holds jamming_kind='list'"):
+        read_json(doc, "angoricity_fit")
+
+
+# ------------------------------------------------------------------ the workflow layout
+
+
+def test_a_file_at_the_path_of_another_system_is_refused(tmp_path):
+    from jamming.io import LayoutError
+    from jamming.io.layout import path_system
+
+    assert path_system("results/rigidity/d3/N256/seed2.h5") == {"d": 3, "N": 256, "seed": 2}
+    assert path_system("results/angoricity/d2/N128_fit.json") == {"d": 2, "N": 128}
+    assert path_system("results/angoricity/d2/N128.csv") == {"d": 2, "N": 128}
+    assert path_system("results/tables/summary.csv") == {}
+    assert path_system("tmp/series0.csv") == {}
+    assert path_system("results/packings/d2/N16/seed1.h5.partial/k+0001.h5") == {}
+    good = tmp_path / "results/packings/d2/N16/seed1.h5"
+    with hdf5_atomic(good, "packings_series", provenance("h")) as f:
+        f.attrs.update({"d": 2, "N": 16, "seed": 1})
+    open_hdf5(good, "packings_series").close()
+    moved = tmp_path / "results/packings/d3/N16/seed1.h5"
+    moved.parent.mkdir(parents=True)
+    moved.write_bytes(good.read_bytes())
+    with pytest.raises(LayoutError, match=r"d3/N16/seed1\.h5: the file records d=2, but the"):
+        open_hdf5(moved, "packings_series")
+    csv = write_csv(
+        tmp_path / "results/forcevolume/d2/N16/seed0.csv",
+        pd.DataFrame({"k": [1]}),
+        "forcevolume_series",
+        {"d": "2", "N": "16", "seed": "1"},
+    )
+    with pytest.raises(LayoutError, match="records seed=1, but the workflow keeps it at the path"):
+        read_csv(csv, "forcevolume_series")
+    doc = write_json(tmp_path / "d2/N64_fit.json", {"d": 2, "N": 128}, "angoricity_fit", {})
+    with pytest.raises(LayoutError, match="records N=128"):
+        read_json(doc, "angoricity_fit")
+
+
+# ------------------------------------------------------------------ leftovers of a kill
+
+_WRITER = """
+import sys, time
+from jamming.io import atomic_path
+with atomic_path(sys.argv[1], suffix=".h5") as tmp:
+    tmp.write_bytes(b"half")
+    print("writing", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_a_temporary_left_by_a_killed_write_is_removed_by_the_next_write(tmp_path):
+    import subprocess
+    import sys
+
+    from jamming.io import stale_temporaries
+
+    out = tmp_path / "seed0.h5"
+    writer = subprocess.Popen(
+        [sys.executable, "-c", _WRITER, str(out)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert writer.stdout.readline().strip() == "writing"
+    finally:
+        writer.kill()  # SIGKILL: no clean-up runs
+        writer.wait(30)
+    left = stale_temporaries(out)
+    assert len(left) == 1 and left[0].name.startswith(".seed0.h5.") and not out.exists()
+    sibling = tmp_path / ".seed0.h5x.abcd1234.h5"  # another output's temporary
+    sibling.write_bytes(b"not ours")
+    with hdf5_atomic(out, "packings_series", provenance("h")) as f:
+        f["a"] = 1
+    assert not left[0].exists() and out.exists() and sibling.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".seed0.h5x.abcd1234.h5", "seed0.h5"]
+
+
+def test_check_writable_finds_an_unwritable_output_before_the_work(tmp_path, monkeypatch):
+    from jamming.io import OutputError, check_writable
+
+    check_writable(tmp_path / "new" / "deeper" / "out.csv")
+    assert (tmp_path / "new" / "deeper").is_dir() and not any((tmp_path / "new/deeper").iterdir())
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OutputError, match="is a file, not a folder"):
+        check_writable(blocker / "out.csv", what="--out")
+    with pytest.raises(OutputError, match="is a folder, expected a file path"):
+        check_writable(tmp_path)
+    import tempfile
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    with pytest.raises(OutputError, match=r"--out .*cannot write in .*Permission denied"):
+        check_writable(tmp_path / "out.csv", what="--out")
+
+
+def test_require_finite_names_the_file_and_what(tmp_path):
+    from jamming.io import require_finite
+
+    x = np.zeros((4, 2))
+    assert require_finite(x, "s.h5", "positions").shape == (4, 2)
+    x[2, 1] = np.nan
+    with pytest.raises(FileFormatError, match=r"s\.h5: positions of step k=3 hold 1 NaN"):
+        require_finite(x, "s.h5", "positions of step k=3")

@@ -1,5 +1,6 @@
-"""The pressure ladder: targets met on every saved step, Delta Z counting, bitwise
-reproducibility, kill-and-resume, bad arguments, and (slow) phi_J and B(d)."""
+"""The pressure ladder: targets met on every saved step, both ends of the ladder,
+Delta Z counting, bitwise reproducibility, kill-and-resume, bad arguments, re-jamming,
+and (slow) phi_J and B(d)."""
 
 import dataclasses
 import os
@@ -12,14 +13,20 @@ import numpy as np
 import pytest
 
 from jamming.io import SettingsMismatch, partial_dir
-from jamming.packings import ladder
+from jamming.packings import ladder, secant
 from jamming.packings.contacts import count_contacts
-from jamming.packings.ladder import BranchEndError, ConvergenceError, LadderSettings, run_ladder
+from jamming.packings.ladder import (
+    BranchEndError,
+    ConvergenceError,
+    LadderSettings,
+    UnjammedError,
+    run_ladder,
+)
 from jamming.packings.minimize import MinimizationError, residual
 from jamming.packings.potential import energy_and_pressure, packing_fraction
 from jamming.packings.series import load_series
 
-SMALL = dict(P_start=1e-2, P_max=3e-2, n_per_decade=5)
+SMALL = dict(P_start=1e-2, P_max=3e-2, P_min=1e-6, n_per_decade=5)
 
 
 def settings_of(**values) -> LadderSettings:
@@ -41,7 +48,10 @@ def check_series(path, settings):
     assert "provenance_git_commit" in series.attrs
     ks = sorted(series.ks)
     assert ks == list(range(ks[0], ks[-1] + 1)) and 0 in ks
+    # the high end: the last rung is the last target at or below P_max
     assert settings.pressure(ks[-1]) <= settings.P_max * (1 + 1e-9)
+    assert settings.pressure(ks[-1] + 1) > settings.P_max * (1 + 1e-9)
+    assert ks[-1] == settings.k_max()
     for k in ks:
         x, diam, box = series.packing(k)
         row = t[t["k"] == k].iloc[0]
@@ -66,13 +76,26 @@ def check_series(path, settings):
             assert np.allclose(ratio, 1.0)
         assert box == pytest.approx(t["box_length"].iloc[0])
     low = t.iloc[0]
-    assert series.attrs["low_end"] in ("delta_z", "plateau", "unjammed")
-    assert series.attrs["complete"]
-    if series.attrs["low_end"] == "delta_z":
-        assert low["delta_z"] == settings.stop_delta_z
-    elif series.attrs["low_end"] == "plateau":
-        plateau = t.iloc[: settings.plateau_steps() + 1]
-        assert plateau["n_contacts"].nunique() == 1 and low["delta_z"] > 0
+    attrs = series.attrs
+    assert attrs["low_end"] in ("P_min", "delta_z")
+    assert attrs["complete"]
+    if attrs["low_end"] == "P_min":
+        # the low end: the last target at or above P_low (P_min, or below it by the rule)
+        assert settings.pressure(ks[0]) >= attrs["P_low"] * (1 - 1e-9)
+        assert settings.pressure(ks[0] - 1) < attrs["P_low"]
+        assert attrs["P_low"] <= settings.P_min and attrs["P_low"] >= settings.P_floor
+    else:
+        assert low["delta_z"] <= settings.stop_delta_z
+        assert t.iloc[1]["delta_z"] > settings.stop_delta_z
+    if "k_isostatic" in attrs:
+        k_iso = attrs["k_isostatic"]
+        assert t[t["k"] == k_iso].iloc[0]["delta_z"] == 0
+        assert (t[(t["k"] > k_iso) & (t["k"] <= 0)]["delta_z"] > 0).all()
+        assert attrs["P_isostatic"] == t[t["k"] == k_iso].iloc[0]["P"]
+    # every re-jam is an event at its step
+    assert sorted(series.events[series.events["kind"] == "rejam"]["k"]) == sorted(
+        t[t["rejams"] > 0]["k"]
+    )
     # phi grows with P (a rearrangement may break this locally, so not step by step)
     assert t["phi"].iloc[-1] > t["phi"].iloc[0]
     assert np.mean(np.diff(t["phi"]) > 0) >= 0.9
@@ -91,9 +114,12 @@ def test_small_ladder_meets_every_target(small_run):
     settings, out = small_run
     series = check_series(out, settings)
     assert not partial_dir(out).exists()
-    assert series.table["delta_z"].iloc[0] == 0  # low end: Delta Z reached 0
-    assert series.attrs["low_end"] == "delta_z"
-    assert series.attrs["complete"]
+    assert series.attrs["low_end"] == "P_min" and series.attrs["complete"]
+    t = series.table
+    assert t["P"].iloc[0] == pytest.approx(1e-6, rel=1e-5)  # P_min on the rung
+    # below the first step with Delta Z = 0 the isostatic network is followed on down
+    k_iso = series.attrs["k_isostatic"]
+    assert t["k"].iloc[0] < k_iso and (t[t["k"] <= k_iso]["delta_z"] == 0).all()
 
 
 @pytest.mark.parametrize("d,n,seed", [(3, 32, 1), (2, 12, 0)])
@@ -106,7 +132,7 @@ def test_ci_sizes_end_cleanly(tmp_path, d, n, seed):
 
 def _numbers(path):
     series = load_series(path)
-    table = series.table.drop(columns=["seconds"])
+    table = series.table.drop(columns=["seconds", "cpu_seconds"])
     steps = {k: series.step(k) for k in series.ks}
     return table, steps
 
@@ -176,7 +202,7 @@ def test_settings_defaults_come_from_the_schema():
         ["packings", "--d", "3", "--N", "32", "--seed", "0", "--out", "x.h5"]
     )
     assert {key: getattr(args, key) for key in schema} == schema
-    assert args.resume and args.stop_delta_z == 0
+    assert args.resume and args.stop_delta_z is None
 
 
 def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
@@ -228,7 +254,11 @@ def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
         (dict(d=3, N=32, P_start=-1e-2), "P_start"),
         (dict(d=3, N=32, n_per_decade=0), "n_per_decade"),
         (dict(d=3, N=32, P_max=1e-3), "P_start <= P_max"),
-        (dict(d=3, N=32, plateau_decades=0), "plateau_decades"),
+        (dict(d=3, N=32, isostatic_decades=-1), "isostatic_decades"),
+        (dict(d=3, N=32, P_min=1e-1), "P_min <= P_start"),
+        (dict(d=3, N=32, P_floor=1e-7, P_min=1e-8), "P_floor <= P_min"),
+        (dict(d=3, N=32, protocol="fire"), "protocol"),
+        (dict(d=3, N=32, stop_delta_z=-1), "stop_delta_z"),
     ],
 )
 def test_bad_arguments_refused(kwargs, match):
@@ -311,17 +341,33 @@ def test_low_end_phi_and_delta_z_scaling(tmp_path, d, phi_range, B):
     """N = 256: phi where Delta Z reaches 0 within the literature range (docs/science.md 2:
     0.84 / 0.64 for N -> infinity; O'Hern 2003: 0.842, 0.639) and Delta Z / (N sqrt P)
     near B(d) at P = 1e-2 (P N^2 = 655 >> 1), within 25 %."""
-    settings = settings_of(d=d, N=256, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=3)
+    settings = settings_of(
+        d=d, N=256, seed=0, P_start=1e-2, P_max=1e-2, n_per_decade=3, stop_delta_z=0
+    )
     out = tmp_path / "s.h5"
     run_ladder(settings, out, log=quiet)
-    t = load_series(out).table
+    series = load_series(out)
+    t = series.table
     low = t.iloc[0]
-    assert low["delta_z"] == 0 or load_series(out).attrs["low_end"] == "plateau"
-    assert low["delta_z"] <= 2
+    assert series.attrs["low_end"] == "delta_z" and low["delta_z"] == 0
     assert phi_range[0] <= low["phi"] <= phi_range[1]
     top = t[t["k"] == 0].iloc[0]
     b = top["delta_z"] / (256 * np.sqrt(top["P"]))
     assert 0.75 * B <= b <= 1.25 * B
+
+
+def test_stop_delta_z_ends_the_way_down_at_the_first_step_at_or_below_it(tmp_path):
+    """The Figure 1 series (config figure1.stop_delta_z): the way down stops at the
+    first step with Delta Z <= stop_delta_z, recorded as low_end "delta_z"."""
+    settings = settings_of(d=2, N=32, seed=0, stop_delta_z=2, **SMALL)
+    out = tmp_path / "stop.h5"
+    run_ladder(settings, out, log=quiet)
+    series = check_series(out, settings)
+    t = series.table
+    assert series.attrs["low_end"] == "delta_z" and series.attrs["stop_delta_z"] == 2
+    assert t["delta_z"].iloc[0] <= 2 and (t["delta_z"].iloc[1:] > 2).all()
+    full = load_series(out).attrs["P_low"]
+    assert t["P"].iloc[0] > full  # it stopped before the low end pressure
 
 
 def _stored_step(folder, name):
@@ -331,10 +377,11 @@ def _stored_step(folder, name):
     return previous, {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
 
 
-def _record_trials(monkeypatch, fail_first=0):
-    """Record (phi, jammed) of every trial minimisation; the first ``fail_first`` raise."""
+def _record_trials(monkeypatch, fail_first=0, unjam_first=0):
+    """Record (phi, jammed) of every trial minimisation; the first ``fail_first`` raise,
+    the first ``unjam_first`` come back unjammed."""
     trials = []
-    original = ladder.minimize
+    original = secant.minimize
 
     def recording(positions, diameters, box_length, *args, **kwargs):
         if len(trials) < fail_first:
@@ -343,14 +390,16 @@ def _record_trials(monkeypatch, fail_first=0):
                 "injected", residual=1.0, fire_iterations=7, newton_iterations=0
             )
         result = original(positions, diameters, box_length, *args, **kwargs)
+        if len(trials) < unjam_first:
+            result = dataclasses.replace(result, jammed=False, energy=0.0, virial=0.0)
         trials.append((packing_fraction(diameters, box_length, len(positions[0])), result.jammed))
         return result
 
-    monkeypatch.setattr(ladder, "minimize", recording)
+    monkeypatch.setattr(secant, "minimize", recording)
     return trials
 
 
-SEED3 = dict(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+SEED3 = dict(d=2, N=256, seed=3, P_start=1e-2, P_max=1e-1, n_per_decade=20, protocol="secant")
 
 
 def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch, test_data):
@@ -358,10 +407,12 @@ def test_unjammed_bound_from_another_start_does_not_trap_the_secant(monkeypatch,
     step down from k=-10, unjams at phi_u = 0.8503076; the branch followed from the next
     (jammed) trial is still jammed at phi_u with P = 0.002836 > P* = 0.0028184. The old
     secant took phi_u as a lower bound for every later trial, bisected into it and failed
-    after 30 adjustments; the target lies below phi_u on the followed branch."""
+    after 30 adjustments; the target lies below phi_u on the followed branch. (The
+    minimiser with the energy line search finds that first trial jammed, so its being
+    unjammed is injected.)"""
     settings = settings_of(**SEED3)
     previous, before = _stored_step(test_data, "ladder_d2_N256_seed3_k-10.npz")
-    trials = _record_trials(monkeypatch)
+    trials = _record_trials(monkeypatch, unjam_first=1)
     step = ladder.next_step(settings, previous, before, -11)
     P_target = settings.pressure(-11)
     assert abs(step["P"] / P_target - 1) <= settings.P_tolerance
@@ -390,36 +441,104 @@ def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch, test_data
     assert step["fire_iterations"] >= 14
 
 
-def test_branch_that_unjams_above_the_target_ends_the_way_down(monkeypatch, tmp_path, test_data):
+SEED2 = dict(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+
+
+def test_branch_that_unjams_above_the_target_is_reported_with_its_unjammed_state(
+    monkeypatch, test_data
+):
     """d=2, N=128, seed=2 (20 per decade): the Delta Z = 1 branch from k=-51 ends between
     P = 2.59e-5 and 2.57e-5; every decompression towards P(-52) = 2.51e-5 unjams the
-    packing completely. That is reported as BranchEndError (not 30 futile adjustments
-    and a 2e6-iteration FIRE stall), and the ladder ends its way down there."""
-    settings = settings_of(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)
+    packing completely. The secant reports that as BranchEndError (not 30 futile
+    adjustments and a 2e6-iteration FIRE stall), with the unjammed configuration."""
+    settings = settings_of(protocol="secant", **SEED2)
     previous, before = _stored_step(test_data, "ladder_d2_N128_seed2_k-51.npz")
     trials = _record_trials(monkeypatch)
     with pytest.raises(
         BranchEndError, match=r"N=128, seed=2, target P=2\.51189e-05: the branch ends"
-    ):
-        ladder.next_step(settings, previous, before, -52)
-    assert len(trials) <= 8 and sum(j is False for _, j in trials) == ladder.BRANCH_END_BASES
+    ) as info:
+        secant.target_pressure(settings, previous, settings.pressure(-52), previous["dP_dphi"])
+    assert len(trials) <= 8 and sum(j is False for _, j in trials) == secant.BRANCH_END_BASES
     assert min(phi for phi, j in trials if j) > max(phi for phi, j in trials if j is False)
+    unjammed = info.value.unjammed
+    assert unjammed["phi"] == max(phi for phi, j in trials if j is False) < previous["phi"]
+    assert unjammed["positions"].shape == previous["positions"].shape
 
-    # the ladder: BranchEndError on the way down -> low_end "unjammed", complete, k contiguous
-    monkeypatch.undo()
+
+@pytest.mark.parametrize("protocol", ["secant", "continuation"])
+def test_a_decompression_that_unjams_is_re_jammed_to_the_target(test_data, protocol):
+    """The same step: the unjammed configuration is compressed until it jams (a new
+    branch of P(phi)) and brought to the target; the step records the re-jam. With
+    the continuation this is also the step whose prediction lands past a
+    rearrangement: its corrector fails there and the fallback takes over."""
+    settings = settings_of(protocol=protocol, **SEED2)
+    previous, before = _stored_step(test_data, "ladder_d2_N128_seed2_k-51.npz")
+    step = ladder.next_step(settings, previous, before, -52)
+    P_target = settings.pressure(-52)
+    assert abs(step["P"] / P_target - 1) <= settings.P_tolerance
+    assert step["residual"] <= settings.residual_tolerance
+    assert (
+        residual(
+            step["positions"], step["diameters"], 1.0 * step["box_length"], step["positions_lo"]
+        )
+        <= settings.residual_tolerance
+    )
+    _, P = energy_and_pressure(step["positions"], step["diameters"], step["box_length"])
+    assert abs(P / P_target - 1) <= settings.P_tolerance
+    assert step["rejams"] >= 1 and step["phi_unjammed"] < previous["phi"]
+    assert step["fire_fallback"] == (1 if protocol == "continuation" else 0)
+    _, _, count = count_contacts(step["positions"], step["diameters"], step["box_length"])
+    assert count.delta_z == step["delta_z"] >= 0
+
+
+def test_a_re_jam_is_an_event_of_the_series_and_one_that_fails_ends_the_way_down(
+    monkeypatch, tmp_path
+):
     small = settings_of(d=2, N=32, seed=0, **SMALL)
     real = ladder.next_step
 
-    def ending(settings_, previous_, before_, k):
+    def rejamming(settings_, previous_, before_, k, response=None):
+        step = real(settings_, previous_, before_, k, response)
         if k == -2:
-            raise BranchEndError("injected branch end")
-        return real(settings_, previous_, before_, k)
+            step.update(rejams=1, phi_unjammed=previous_["phi"] - 1e-3)
+        if k == -4:
+            raise UnjammedError("injected: could not re-jam")
+        return step
 
-    monkeypatch.setattr(ladder, "next_step", ending)
+    monkeypatch.setattr(ladder, "next_step", rejamming)
     lines = []
     out = tmp_path / "ends.h5"
     run_ladder(small, out, log=lines.append)
-    series = check_series(out, small)
-    assert series.attrs["low_end"] == "unjammed" and series.attrs["complete"]
-    assert sorted(series.ks)[0] == -1
-    assert any(line.startswith("low end: injected branch end") for line in lines)
+    series = load_series(out)
+    assert series.attrs["low_end"] == "unjammed" and not series.attrs["complete"]
+    assert "injected: could not re-jam" in series.attrs["low_end_reason"]
+    assert sorted(series.ks)[0] == -3
+    assert any(line.startswith("low end not reached: injected") for line in lines)
+    events = series.events
+    assert list(events["kind"]) == ["rejam"] and list(events["k"]) == [-2]
+    row, t = events.iloc[0], series.table
+    assert row["phi_before"] == t[t["k"] == -1].iloc[0]["phi"]
+    assert row["phi_after"] == t[t["k"] == -2].iloc[0]["phi"]
+    assert row["phi_jump"] == pytest.approx(row["phi_after"] - row["phi_before"], abs=1e-15)
+    assert row["delta_z_before"] == t[t["k"] == -1].iloc[0]["delta_z"]
+    assert row["delta_z_after"] == t[t["k"] == -2].iloc[0]["delta_z"]
+
+
+def test_low_end_rule_p_min_and_decades_below_the_isostatic_step(tmp_path):
+    """P_low = max(P_floor, min(P_min, P_iso 10^-isostatic_decades)); with decades > 0
+    the way down goes on until Delta Z = 0 is reached, and then that many decades."""
+    rule = settings_of(d=2, N=32, seed=0, P_min=1e-7, isostatic_decades=1.5, P_floor=1e-12)
+    assert rule.low_end_pressure(None) == 1e-12
+    assert rule.low_end_pressure(3e-6) == pytest.approx(3e-6 * 10**-1.5)
+    assert rule.low_end_pressure(1e-4) == 1e-7
+    assert rule.low_end_pressure(1e-13) == 1e-12
+    fixed = settings_of(d=2, N=32, seed=0, P_min=1e-7)
+    assert fixed.low_end_pressure(None) == fixed.low_end_pressure(1e-9) == 1e-7
+    # a series with P_min above its isostatic step: one decade below that step
+    settings = settings_of(d=2, N=32, seed=0, **{**SMALL, "P_min": 1e-2, "isostatic_decades": 1})
+    out = tmp_path / "decade.h5"
+    run_ladder(settings, out, log=quiet)
+    series = check_series(out, settings)
+    k_iso = series.attrs["k_isostatic"]
+    assert series.attrs["P_low"] == pytest.approx(settings.pressure(k_iso) / 10, rel=1e-12)
+    assert min(series.ks) == k_iso - settings.n_per_decade

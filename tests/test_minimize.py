@@ -122,3 +122,29 @@ def test_kernels_per_dimension_have_names_of_their_own():
     names = [k.py_func.__qualname__ for k in FIRE_KERNELS.values()]
     names += [getattr(potential, f"_table_forces_{d}").py_func.__qualname__ for d in range(2, 9)]
     assert len(set(names)) == len(names) == 14
+
+
+@pytest.mark.parametrize("d,n,phi", [(2, 64, 0.88), (3, 64, 0.68)])
+def test_result_energy_and_virial_are_those_of_its_positions(d, n, phi):
+    """Issue 19: a Newton whose internal forces were halved still reached a valid
+    minimum, but reported half the virial. The result's energy and virial are those
+    that energy_and_pressure finds from its positions alone."""
+    from jamming.packings.potential import pressure_from_virial
+
+    x, diam, box = random_start(d, n, phi, seed=7)
+    result = minimize(x, diam, box)
+    energy, P = energy_and_pressure(result.positions, diam, box)
+    assert result.energy == pytest.approx(energy, rel=1e-9)
+    assert pressure_from_virial(result.virial, diam, box, d, "paper") == pytest.approx(P, rel=1e-9)
+
+
+def test_newton_from_a_tight_fire_result_needs_two_or_three_iterations():
+    """From FIRE at a residual of 1e-8 the contact set is settled and Newton is in its
+    quadratic range: 1e-8 -> ~1e-16 (relative to the forces' scale) in one to three
+    steps. A wrong Jacobian or force (halved, say) takes ~10."""
+    x, diam, box = random_start(3, 64, 0.68, seed=2)
+    x_fire, _, status, res, _ = fire(x, diam, box, tolerance=1e-8, max_iterations=500_000)
+    assert status == 0 and res <= 1e-8
+    polished = minimize(x_fire, diam, box)
+    assert polished.fire_iterations == 0 and polished.residual <= 1e-10
+    assert 1 <= polished.newton_iterations <= 3

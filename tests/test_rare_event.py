@@ -79,13 +79,34 @@ def test_log_p_is_log_mean_of_runs_and_fields():
     res = log_cone_probability(orthant(6)[0], 3, n_particles=200, n_runs=5)
     runs = res.run_log_p
     assert runs.shape == (5,) and res.n_levels.shape == (5,)
-    assert res.log_p == pytest.approx(math.log(np.mean(np.exp(runs))), abs=1e-12)
-    rel = np.exp(runs - res.log_p)
+    log_mean = math.log(np.mean(np.exp(runs)))
+    assert res.diagnostics["log_mean_p"] == pytest.approx(log_mean, abs=1e-12)
+    rel = np.exp(runs - log_mean)
     spread = np.std(rel, ddof=1) / math.sqrt(5)
     assert res.diagnostics["stderr_spread"] == pytest.approx(spread, rel=1e-12)
     assert res.log_stderr == max(spread, res.diagnostics["stderr_weights"])
+    # the log of a mean of unbiased runs is low by var / 2R: log_p adds s^2 / 2
+    assert res.log_p == pytest.approx(log_mean + spread**2 / 2, abs=1e-12)
+    assert res.diagnostics["log_correction"] == pytest.approx(spread**2 / 2, abs=1e-15)
     assert res.seconds > 0 and res.diagnostics["method"] == "ep-smc"
     assert len(res.diagnostics["runs"]) == 5
+
+
+def test_the_pilot_fixes_the_schedule_of_every_run():
+    res = log_cone_probability(weyl_a(8)[0], 4, n_particles=300, n_runs=3)
+    pilot = res.diagnostics["pilot"]
+    assert pilot["n_particles"] == 150 and pilot["converged"]
+    runs = res.diagnostics["runs"]
+    for run in runs:
+        assert run["betas"] == runs[0]["betas"] and run["c"] == runs[0]["c"]
+        assert run["sweeps_per_step"] == runs[0]["sweeps_per_step"]
+    assert len(runs[0]["betas"]) == pilot["levels"] + 1
+    assert sum(runs[0]["sweeps_per_step"]) == pilot["sweeps"]
+    assert np.all(res.n_levels == pilot["levels"])
+    # without the pilot each run adapts on its own (the old, O(1/N)-biased estimator)
+    free = log_cone_probability(weyl_a(8)[0], 4, n_particles=300, n_runs=3, pilot=False)
+    assert "pilot" not in free.diagnostics
+    assert len({tuple(r["betas"]) for r in free.diagnostics["runs"]}) == 3
 
 
 def test_result_is_an_estimate_of_p():
@@ -216,17 +237,23 @@ def test_level_cap_reports_not_converged():
 def test_thin_weyl_a50_and_adaptive_sweeps():
     """Weyl A_50 (P = 1/51! = e^-152): plain subset simulation never terminates here.
 
-    Too few sweeps per step leave the particles behind the target: runs come out low
-    and agree with each other (a small, wrong error bar).  The adaptive number of sweeps
-    (until the log-weight statistic decorrelates) removes that."""
+    Too few sweeps per step leave the particles behind the target. With the schedule fixed
+    by the pilot each run stays unbiased in P, but its P becomes heavy-tailed (most runs
+    low, a rare one high), so the log of the mean of a few runs comes out low and noisy.
+    The adaptive number of sweeps (until the log-weight statistic decorrelates) removes
+    that."""
     truth = -math.lgamma(52)
-    lag = log_cone_probability(weyl_a(50)[0], 3, n_particles=300, n_runs=4, n_moves=2, max_moves=2)
+    lags = [
+        log_cone_probability(weyl_a(50)[0], s, n_particles=300, n_runs=4, n_moves=2, max_moves=2)
+        for s in (3, 4, 5, 6)
+    ]
     ok = log_cone_probability(weyl_a(50)[0], 3, n_particles=300, n_runs=4)
-    assert lag.log_p - truth < -1.0
+    assert np.mean([lag.log_p - truth for lag in lags]) < -0.5
+    assert np.mean([lag.log_stderr for lag in lags]) > 2 * ok.log_stderr
     assert ok.converged
     assert abs(ok.log_p - truth) <= 4.0 * ok.log_stderr + 0.1, (ok.log_p - truth, ok.log_stderr)
     sweeps = [s for r in ok.diagnostics["runs"] for s in r["sweeps_per_step"]]
-    assert min(sweeps) >= 5 and max(sweeps) <= 50 and max(sweeps) > 5
+    assert min(sweeps) >= 5 and max(sweeps) <= 100 and max(sweeps) > 5
 
 
 @pytest.mark.parametrize(
@@ -242,6 +269,7 @@ def test_thin_weyl_a50_and_adaptive_sweeps():
         (np.eye(3), {"ess_target": 1.5}, "ess_target"),
         (np.eye(3), {"max_moves": 0}, "max_moves"),
         (np.eye(3), {"decorrelation": 1.0}, "decorrelation"),
+        (np.eye(3), {"pilot_fraction": 0.0}, "pilot_fraction"),
     ],
 )
 def test_bad_input_refused(A, rng_kw, match):

@@ -292,7 +292,9 @@ def test_extended_positions_give_the_forces_of_the_minimised_packing(ladder_file
     from jamming.packings.series import load_series
 
     series = load_series(ladder_file)
-    k = int(series.table["k"].iloc[0])
+    # The highest-P step: float64 positions carry f* to ~1e-16 L / overlap, 1e-8 only where
+    # the overlaps are large (the ladder now also runs far below the isostatic point).
+    k = int(series.table.sort_values("P")["k"].iloc[-1])
     plain = rg.analyze(*series.packing(k))
     extended = rg.analyze(*series.packing_extended(k))
     np.testing.assert_array_equal(plain.contacts, extended.contacts)

@@ -135,10 +135,16 @@ def test_one_series_gives_nan_errors_with_note():
     assert any("one series" in n for n in diag["notes"])
 
 
-def test_empty_inputs_raise():
+def test_empty_inputs():
+    """No force volumes: B still, the force-volume constants NaN with the reason; no ladder: refused."""
     sd = synthetic_system()
-    with pytest.raises(ValueError, match="no force volumes"):
-        scaling.fit_system(SystemData(2, 128, sd.ladder, sd.forcevolume.iloc[:0]), options())
+    row, diag = scaling.fit_system(
+        SystemData(2, 128, sd.ladder, sd.forcevolume.iloc[:0]), options(n_bootstrap=5)
+    )
+    assert row["B"] == pytest.approx(B_TRUE, rel=1e-12)
+    assert all(math.isnan(row[k]) for k in ("gamma", "C", "h_f", "gamma_err", "C_err"))
+    assert row["n_fv_series"] == 0 and row["n_series"] == 4
+    assert "no force-volume fit" in row["notes"] and "seeds [0, 1, 2, 3]" in row["notes"]
     with pytest.raises(ValueError, match="no ladder steps"):
         scaling.fit_system(SystemData(2, 128, sd.ladder.iloc[:0], sd.forcevolume), options())
 
@@ -212,7 +218,9 @@ def test_options_come_from_the_schema():
         "localpressure": {"m": 12},
     }
     assert FitOptions.from_config(scene) == FitOptions(3.0, 2, 9, 7, 12)
-    with pytest.raises(ValueError, match="n_bootstrap must be >= 0, got -1"):
+    with pytest.raises(
+        ValueError, match=r"n_bootstrap \(scaling.n_bootstrap\) must be >= 0, got -1"
+    ):
         options(n_bootstrap=-1)
     with pytest.raises(ValueError, match="min_pn2"):
         options(min_pn2=0.0)
@@ -312,13 +320,24 @@ def test_files_are_grouped_by_their_attributes_not_their_paths(tmp_path, monkeyp
         scaling.load_systems(files.rigidity[:2], fv[:2], files.angoricity, estimator="logistic")
     with pytest.raises(ValueError, match="without the estimator"):
         scaling.load_systems(files.rigidity, fv, files.angoricity)
-    # a fit beside a curve that records another system
-    curve = files.angoricity[0]
+    # a fit beside a curve that records another system (outside the workflow layout) ...
     from jamming.angoricity import fit_path_for
 
+    curves = []
+    for i, curve in enumerate(files.angoricity):
+        curves.append(plain / f"curve{i}.csv")
+        curves[-1].write_text(curve.read_text())
+        fit_path_for(curves[-1]).write_text(fit_path_for(curve).read_text())
+    fit_path_for(curves[0]).write_text(fit_path_for(files.angoricity[1]).read_text())
+    with pytest.raises(
+        io.FileFormatError, match="curve0_fit.json: the angoricity fit is for d=2, N=128"
+    ):
+        scaling.load_systems(files.rigidity, fv, curves, estimator="logistic")
+    # ... and inside it, where the path itself says which system the fit must be for
+    curve = files.angoricity[0]
     fit_path_for(curve).write_text(fit_path_for(files.angoricity[1]).read_text())
     with pytest.raises(
-        io.FileFormatError, match="N64_fit.json: the angoricity fit is for d=2, N=128"
+        io.LayoutError, match="N64_fit.json: the file records N=128, but the workflow keeps it"
     ):
         scaling.load_systems(files.rigidity, fv, files.angoricity, estimator="logistic")
 

@@ -83,6 +83,15 @@ def test_ci_scene_end_to_end(tmp_path, repo, snakemake_bin):
         timeout=1200,
     )
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]
+    report = _snakemake(
+        snakemake_bin, repo, tmp_path, "--cores", "1", "--configfile",
+        str(repo / "configs/ci.yaml"), "--report", "results/report.html", timeout=600,
+    )  # fmt: skip
+    text = report.stdout + report.stderr
+    assert report.returncode == 0, text[-4000:]
+    # docutils reports its problems in the log and carries on: any of them fails the test
+    assert not re.search(r"\((INFO|WARNING|ERROR|SEVERE)/\d\)", text), text[-4000:]
+    assert (tmp_path / "results/report.html").stat().st_size > 0
     results = tmp_path / "results"
     produced = [p for p in results.rglob("*") if p.is_file()]
     assert produced, "the ci scene produced no files"
@@ -95,3 +104,82 @@ def test_ci_scene_end_to_end(tmp_path, repo, snakemake_bin):
             head = path.read_text().splitlines()[:12]
             assert any(line.startswith("# config_hash:") for line in head), path
     shutil.rmtree(results)
+
+
+# ------------------------------------------------------------------ the report's captions
+
+
+def _captions(repo, scene):
+    """(name, reStructuredText) of every caption the report renders, as snakemake renders it."""
+    from types import SimpleNamespace
+
+    import jinja2
+    import yaml
+
+    from jamming.config import validate_scene
+
+    config = validate_scene(yaml.safe_load((repo / scene).read_text()))
+    env = jinja2.Environment(trim_blocks=True, lstrip_blocks=True)  # snakemake's settings
+    report = repo / "workflow" / "report"
+    figures = re.findall(
+        r'^    "(\w+)": \{', (repo / "workflow/rules/figures.smk").read_text(), re.M
+    )
+    assert "fig1_method" in figures and "entropy_comparison" in figures
+    jobs = [("workflow.rst", {}), ("summary.rst", {})]
+    jobs += [("figure.rst", {"name": name}) for name in figures]
+    jobs += [("work_precision.rst", {"stage": s}) for s in ("forcevolume", "angoricity")]
+    for caption, wildcards in jobs:
+        snakemake = SimpleNamespace(config=config, wildcards=SimpleNamespace(**wildcards))
+        text = env.from_string((report / caption).read_text()).render(snakemake=snakemake)
+        yield f"{caption} {wildcards}", text
+
+
+def _publish(text):
+    """docutils as snakemake calls it, but any message of level >= 1 (info) stops it."""
+    import io
+
+    from docutils.core import publish_parts
+
+    stream = io.StringIO()
+    overrides = {"halt_level": 1, "report_level": 1, "warning_stream": stream}
+    publish_parts(text, writer="html", settings_overrides=overrides)
+    return stream.getvalue()
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_every_report_caption_is_clean_restructuredtext(repo, scene):
+    """`Undefined substitution referenced: "f"` ended every report build (issue 19.1)."""
+    from docutils.utils import SystemMessage
+
+    for name, text in _captions(repo, scene):
+        assert text.strip(), name
+        try:
+            assert _publish(text) == "", name
+        except SystemMessage as exc:
+            pytest.fail(f"{name}: {exc}")
+    # the check sees the old mistake
+    with pytest.raises(SystemMessage, match='Undefined substitution referenced: "f"'):
+        _publish("line width proportional to |f|.")
+
+
+def test_a_missing_scene_file_is_one_line_from_make(repo):
+    """`snakemake --configfile missing.yaml` ends in a 26-line traceback (issue 19.6)."""
+    for target in ("figures", "report", "docs"):
+        run = subprocess.run(
+            [
+                "make",
+                "--no-print-directory",
+                "-C",
+                str(repo),
+                target,
+                "SCENE=configs/no-such-scene.yaml",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert run.returncode == 2, run.stdout + run.stderr
+        lines = [line for line in run.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and "Traceback" not in run.stderr, run.stderr
+        assert "scene file 'configs/no-such-scene.yaml' not found" in lines[0]
+        assert run.stdout.strip() == ""  # nothing ran

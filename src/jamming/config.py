@@ -6,6 +6,14 @@ The Snakefile calls :func:`load_scene` semantics through snakemake's own ``valid
 A bad value stops everything before any job starts, with a message that names the key,
 the value and what was allowed.
 
+Three layers, so that nothing a job would refuse later passes here: the schema (types,
+bounds; every number finite and of its exact type), the cross-key checks of
+:func:`check_scene`, and the stages' own settings classes, built from the scene
+(:func:`check_stage_settings`: whatever bound a class enforces when a job makes it is
+enforced here too, by the same code, with the config section named). Last, the memory a
+job of the scene needs at least (:mod:`jamming.cluster`) must fit in what this machine
+offers.
+
 This module must not run any stage.
 """
 
@@ -190,7 +198,11 @@ def check_scene(config: Mapping[str, Any]) -> None:
             f"config key 'angoricity.main_estimator': {ang['main_estimator']!r} is not one of"
             f" angoricity.estimators {ang['estimators']}"
         )
-    if ang["fit_P_min"] is not None and not ang["fit_P_min"] < ang["fit_P_max"]:
+    if (
+        ang["fit_P_min"] is not None
+        and ang.get("fit_P_max") is not None
+        and not ang["fit_P_min"] < ang["fit_P_max"]
+    ):
         raise ConfigError(
             "config keys 'angoricity.fit_P_min', 'angoricity.fit_P_max': expected fit_P_min <"
             f" fit_P_max, got {ang['fit_P_min']:g} and {ang['fit_P_max']:g}"
@@ -211,6 +223,69 @@ def check_scene(config: Mapping[str, Any]) -> None:
         raise ConfigError(
             f"config key 'figures.main_system': (d={main['d']}, N={main['N']}) is not one of the"
             f" scene's systems {sorted(seen)}"
+        )
+    check_stage_settings(config)
+    check_memory(config)
+
+
+def _stage_settings(config: Mapping[str, Any]):
+    """(where, builder) of every settings object a job of the scene makes from it."""
+    from jamming.angoricity.settings import AngoricitySettings
+    from jamming.forcevolume.series import SeriesSettings
+    from jamming.packings.settings import LadderSettings
+    from jamming.scaling.system import FitOptions
+
+    seed = config["seeds"][0]
+    packing = config["packing"]
+    for index, system in enumerate(config["systems"]):
+        d, n = system["d"], system["N"]
+        yield (
+            f"config section 'packing' (for systems[{index}]: d={d}, N={n})",
+            lambda d=d, n=n: LadderSettings.from_config(d, n, seed, packing),
+        )
+    fig1 = config["figure1"]
+    extra = {"stop_delta_z": fig1["stop_delta_z"]} if "stop_delta_z" in fig1 else {}
+    yield (
+        f"config sections 'figure1' and 'packing' (d={fig1['d']}, N={fig1['N']})",
+        lambda: LadderSettings.from_config(fig1["d"], fig1["N"], fig1["seed"], packing, **extra),
+    )
+    yield (
+        "config section 'forcevolume'",
+        lambda: SeriesSettings.from_config(config["forcevolume"], seed=seed),
+    )
+    yield (
+        "config section 'angoricity'",
+        lambda: AngoricitySettings.from_config(config["angoricity"]),
+    )
+    yield ("config section 'scaling'", lambda: FitOptions.from_config(config))
+
+
+def check_stage_settings(config: Mapping[str, Any]) -> None:
+    """Build every stage's settings from the scene, as its jobs will; ConfigError if one refuses.
+
+    The settings classes check their own bounds when made (``__post_init__``); doing it
+    here finds a value that passes the schema but would stop every job of a stage, before
+    the first one starts.
+    """
+    for where, build in _stage_settings(config):
+        try:
+            build()
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+
+def check_memory(config: Mapping[str, Any]) -> None:
+    """Every job of the scene needs less memory than this machine offers (jamming.cluster)."""
+    from jamming.cluster import format_mb, memory_limit, scene_memory_problems
+
+    problems = scene_memory_problems(config)
+    if problems:
+        key, what, need = max(problems, key=lambda p: p[2])
+        limit, source = memory_limit()
+        raise ConfigError(
+            f"config key '{key}': {what} needs at least {format_mb(need)} of memory, more than"
+            f" the {format_mb(limit)} available ({source}); use a smaller value, or set"
+            " JAMMING_MAX_MEMORY_MB to the memory of the machines that run the jobs"
         )
 
 

@@ -1,7 +1,9 @@
 # Angoricity stage: alpha(P) of one (d, N) from the local pressures of all its series
 # (neighbouring ladder steps, samples pooled over series), error bars from a bootstrap
-# over whole series, and the fit alpha = A (1/P + 1/sqrt(P_c P)) + offset over
-# [fit_P_min, fit_P_max] (docs/science.md section 5). Science in jamming.angoricity.
+# over whole series that refits A, P_c and the offset in every replicate, and the fit
+# alpha = A (1/P + 1/sqrt(P_c P)) + offset from fit_P_min up to where the residuals
+# leave the model (at most fit_P_max) (docs/science.md sections 5 and 9; docs/stages/
+# angoricity.md). Science in jamming.angoricity.
 
 
 rule angoricity:
@@ -25,19 +27,14 @@ rule angoricity:
         estimators=" ".join(config["angoricity"]["estimators"]),
         main=config["angoricity"]["main_estimator"],
         bins=config["angoricity"]["histogram_bins"],
-        fit_range=(
-            ""
-            if config["angoricity"]["fit_P_min"] is None
-            else f"--fit-P-min {config['angoricity']['fit_P_min']}"
-        )
-        + f" --fit-P-max {config['angoricity']['fit_P_max']}",
+        fit=angoricity_options(config["angoricity"]),
         n_bootstrap=config["angoricity"]["n_bootstrap"],
         bridge="--bridge-gaps" if config["angoricity"]["bridge_gaps"] else "",
         config_hash=CONFIG_HASH,
     shell:
         "jamming angoricity --inputs {input} --curve {output.curve} --fit {output.fit}"
         " --estimators {params.estimators} --main-estimator {params.main}"
-        " --bins {params.bins} {params.fit_range} --n-bootstrap {params.n_bootstrap}"
+        " --bins {params.bins} {params.fit} --n-bootstrap {params.n_bootstrap}"
         " {params.bridge}"
         " --seed 0 --config-hash {params.config_hash} > {log} 2>&1"
 

@@ -95,3 +95,63 @@ def options_of_inputs(table, settings=None):
         return " ".join([*options, extra] if extra else options)
 
     return options_of_name
+
+
+# Packings: the config's packing keys as command-line options.
+PACKING_OPTIONS = {
+    "P_start": "--P-start",
+    "P_max": "--P-max",
+    "P_min": "--P-min",
+    "isostatic_decades": "--isostatic-decades",
+    "P_floor": "--P-floor",
+    "n_per_decade": "--n-per-decade",
+    "P_tolerance": "--P-tolerance",
+    "residual_tolerance": "--residual-tolerance",
+    "max_adjustments": "--max-adjustments",
+    "max_fire_iterations": "--max-fire-iterations",
+    "protocol": "--protocol",
+}
+FIGURE1_SERIES = tuple(str(config["figure1"][key]) for key in ("d", "N", "seed"))
+SCENE_SYSTEMS = {(str(s["d"]), str(s["N"])) for s in config["systems"]}
+
+
+def packing_options(wildcards):
+    """The config's packing keys as options, and the Figure 1 stop for its own series
+    (not where that series is also one of the scene's, whose later stages need it all).
+    """
+    options = " ".join(
+        f"{flag} {config['packing'][key]}" for key, flag in PACKING_OPTIONS.items()
+    )
+    series = (wildcards.d, wildcards.N, wildcards.seed)
+    if series == FIGURE1_SERIES and series[:2] not in SCENE_SYSTEMS:
+        options += f" --stop-delta-z {config['figure1']['stop_delta_z']}"
+    return options
+
+
+# Settings passed as --key value, named as in the schema (one option each).
+ANGORICITY_FIT_OPTIONS = (
+    "fit_min_decades",
+    "residual_window_decades",
+    "residual_z_max",
+    "noise_smoothing_decades",
+    "low_branch_x_max",
+    "crossover_x_min",
+    "crossover_x_max",
+    "collapse_P_max",
+    "collapse_min_decades",
+    "collapse_median_max",
+    "collapse_p90_max",
+)
+
+
+def angoricity_options(section):
+    """The command-line options of the fit settings; a null range end is left out."""
+    opts = [
+        f"--{key.replace('_', '-')} {section[key]}"
+        for key in ("fit_P_min", "fit_P_max")
+        if section[key] is not None
+    ]
+    opts += [
+        f"--{key.replace('_', '-')} {section[key]}" for key in ANGORICITY_FIT_OPTIONS
+    ]
+    return " ".join(opts)

@@ -1,6 +1,6 @@
-# Force-volume stage: V_f (solid angle of the SSS force cone) of every ladder step with
-# Delta Z <= forcevolume.max_delta_z (docs/science.md section 4): exact hull/triangulation
-# where cheap, rare-event estimator beyond. Science in jamming.forcevolume; this rule
+# Force-volume stage: V_f (solid angle of the SSS force cone) of the ladder steps with
+# Delta Z <= forcevolume.max_delta_z, at most forcevolume.max_per_delta_z of each Delta Z
+# (docs/science.md section 4): exact hull/triangulation where cheap, rare-event beyond. Science in jamming.forcevolume; this rule
 # only calls the CLI.
 
 
@@ -19,6 +19,7 @@ rule forcevolume:
         runtime=runtime_for("forcevolume"),
     params:
         max_delta_z=config["forcevolume"]["max_delta_z"],
+        max_per_delta_z=config["forcevolume"]["max_per_delta_z"] or 0,
         method=config["forcevolume"]["method"],
         exact_max_delta_z=config["forcevolume"]["exact_max_delta_z"],
         exact_time_budget=config["forcevolume"]["exact_time_budget"],
@@ -27,7 +28,8 @@ rule forcevolume:
         config_hash=CONFIG_HASH,
     shell:
         "jamming forcevolume {input} {output}"
-        " --max-delta-z {params.max_delta_z} --method {params.method}"
+        " --max-delta-z {params.max_delta_z} --max-per-delta-z {params.max_per_delta_z}"
+        " --method {params.method}"
         " --exact-max-delta-z {params.exact_max_delta_z}"
         " --exact-time-budget {params.exact_time_budget}"
         " --n-runs {params.n_runs} --n-particles {params.n_particles}"

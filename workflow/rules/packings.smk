@@ -1,7 +1,9 @@
 # Packings stage: one pressure ladder per (d, N, seed): random start, P = P_start, then
-# n_per_decade steps per decade down to Delta Z = 0 and up to P_max (docs/science.md section 2).
+# n_per_decade steps per decade down to the low end (P_min, and isostatic_decades below the
+# first Delta Z = 0, on the isostatic network) and up to P_max (docs/science.md section 2).
 # Science in jamming.packings.ladder; this rule only calls the CLI. The job checkpoints every
-# step into <output>.partial/ and a rerun resumes from there.
+# step into <output>.partial/ and a rerun resumes from there. The Figure 1 series
+# (figure1.d, N, seed) is built by this rule too and stops at Delta Z <= figure1.stop_delta_z.
 
 
 rule packings:
@@ -16,25 +18,11 @@ rule packings:
         mem_mb=mem_mb_for("packings"),
         runtime=runtime_for("packings"),
     params:
-        P_start=config["packing"]["P_start"],
-        P_max=config["packing"]["P_max"],
-        P_floor=config["packing"]["P_floor"],
-        n_per_decade=config["packing"]["n_per_decade"],
-        P_tolerance=config["packing"]["P_tolerance"],
-        residual_tolerance=config["packing"]["residual_tolerance"],
-        max_adjustments=config["packing"]["max_adjustments"],
-        max_fire_iterations=config["packing"]["max_fire_iterations"],
-        plateau_decades=config["packing"]["plateau_decades"],
+        options=packing_options,
         config_hash=CONFIG_HASH,
     shell:
         "NUMBA_NUM_THREADS={threads} jamming packings --d {wildcards.d} --N {wildcards.N}"
-        " --seed {wildcards.seed} --out {output}"
-        " --P-start {params.P_start} --P-max {params.P_max} --P-floor {params.P_floor}"
-        " --n-per-decade {params.n_per_decade} --P-tolerance {params.P_tolerance}"
-        " --residual-tolerance {params.residual_tolerance}"
-        " --max-adjustments {params.max_adjustments}"
-        " --max-fire-iterations {params.max_fire_iterations}"
-        " --plateau-decades {params.plateau_decades}"
+        " --seed {wildcards.seed} --out {output} {params.options}"
         " --config-hash {params.config_hash} > {log} 2>&1"
 
 

@@ -18,11 +18,13 @@ rule rigidity:
         runtime=runtime_for("rigidity"),
     params:
         sss_max_delta_z=config["rigidity"]["sss_max_delta_z"],
+        factorization=config["rigidity"]["factorization"],
         config_hash=CONFIG_HASH,
     shell:
         "OMP_NUM_THREADS={threads} OPENBLAS_NUM_THREADS={threads}"
         " jamming rigidity {input} {output}"
         " --sss-max-delta-z {params.sss_max_delta_z}"
+        " --factorization {params.factorization}"
         " --config-hash {params.config_hash} --seed {wildcards.seed}"
         " > {log} 2>&1"
 

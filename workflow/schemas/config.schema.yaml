@@ -42,15 +42,35 @@ properties:
       P_max:
         type: number
         exclusiveMinimum: 0
-        default: 1.0e-1
-        description: High end of the ladder (the paper goes to about 1).
+        default: 1.0
+        description: >
+          High end of the ladder: the last target at or below P_max (the paper goes to
+          about 1).
+      P_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-8
+        description: >
+          Low end of the ladder: the way down goes on to the last target at or above
+          P_min (and at least isostatic_decades below the first step with Delta Z = 0),
+          following the isostatic network below Delta Z = 0. A P_min below what
+          double-double positions resolve at residual_tolerance is refused.
+      isostatic_decades:
+        type: number
+        minimum: 0
+        default: 0.0
+        description: >
+          The way down goes on at least this many decades of P below the first step
+          with Delta Z = 0, even past P_min (that step's P falls as 1/N^2, so at large N
+          a fixed P_min alone would end close to it). With a value > 0 the way down
+          goes on until Delta Z = 0 is reached (down to P_floor at most).
       P_floor:
         type: number
         exclusiveMinimum: 0
         default: 1.0e-12
         description: >
-          Safety stop on the way down: the low end is where Delta Z reaches 0, and a series
-          that gets below P_floor without reaching it stops there with a warning.
+          No target below P_floor, whatever P_min and isostatic_decades ask for (a bound
+          on the cost of the isostatic_decades rule; P_floor <= P_min).
       n_per_decade:
         type: integer
         minimum: 1
@@ -73,14 +93,15 @@ properties:
         minimum: 1
         default: 30
         description: Secant density adjustments allowed per ladder step.
-      plateau_decades:
-        type: number
-        exclusiveMinimum: 0
-        default: 2.0
+      protocol:
+        type: string
+        enum: [continuation, secant]
+        default: continuation
         description: >
-          The low end is where Delta Z reaches 0, or where the contact network has not
-          changed over this many decades of pressure (forces then only scale with P and
-          Delta Z stays put as P -> 0).
+          How a ladder step reaches its target: "continuation" (linear-response
+          predictor, Newton corrector, the secant and FIRE only where the prediction
+          fails) or "secant" (every secant trial a FIRE + Newton minimisation; the
+          protocol before continuation, kept for comparison).
       max_fire_iterations:
         type: integer
         minimum: 1
@@ -95,6 +116,14 @@ properties:
     default: {}
     description: The tiny 2D series of Figure 1, stopped at Delta Z = 1.
     properties:
+      stop_delta_z:
+        type: integer
+        minimum: 0
+        default: 1
+        description: >
+          The way down of the Figure 1 series (rule packings, for figure1's d, N, seed)
+          stops at its first step with Delta Z <= this; Figure 1 needs a Delta Z = 1
+          state and nothing below it.
       d: {type: integer, minimum: 2, maximum: 2, default: 2}
       N: {type: integer, minimum: 6, maximum: 256, default: 16}
       seed:
@@ -116,6 +145,14 @@ properties:
         minimum: 0
         default: 40
         description: Store the SSS basis F only for steps with Delta Z up to this.
+      factorization:
+        type: string
+        enum: [multifrontal, superlu]
+        default: multifrontal
+        description: >-
+          Factor of K = R'^T R' in the sparse route: multifrontal Cholesky over a nested
+          dissection (LAPACK fronts) or scipy's SuperLU (kept for comparison;
+          docs/stages/rigidity.md).
   forcevolume:
     type: object
     additionalProperties: false
@@ -125,7 +162,15 @@ properties:
         type: integer
         minimum: 0
         default: 40
-        description: Compute V_f for every ladder step with Delta Z up to this.
+        description: Compute V_f for ladder steps with Delta Z up to this.
+      max_per_delta_z:
+        type: [integer, "null"]
+        minimum: 0
+        default: 2
+        description: >-
+          At most this many steps of each Delta Z per series, spread evenly in P (the
+          figures need V_f at each Delta Z over series, not every rung); 0 or null =
+          every step with Delta Z <= max_delta_z. Left-out steps are not rows of the file.
       method:
         type: string
         enum: [auto, exact, montecarlo, rare_event]
@@ -144,8 +189,11 @@ properties:
       n_particles:
         type: integer
         minimum: 100
-        default: 1000
-        description: Population size of each rare-event run.
+        default: 250
+        description: >-
+          Population size of each rare-event run (the pilot that fixes the schedule has
+          half as many). What it buys at Delta Z ~ 100: the speed table of
+          docs/stages/forcevolume.md.
       exact_time_budget:
         type: number
         exclusiveMinimum: 0
@@ -201,10 +249,85 @@ properties:
         default: null
         description: Low end of the angoricity fit range (null = lowest pressure).
       fit_P_max:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: >
+          Cap of the angoricity fit range (null = the top of the ladder). The top of the
+          range is found from the data below it: where the residuals leave the model
+          (residual_window_decades, residual_z_max).
+      fit_min_decades:
         type: number
         exclusiveMinimum: 0
-        default: 1.0e-1
-        description: High end of the angoricity fit range.
+        default: 2.0
+        description: >
+          Shortest fit range, in decades of P. The top of the range is lowered no further;
+          if the model fails on every range of this span, the fit uses the whole range and
+          warns that the model does not hold.
+      residual_window_decades:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.5
+        description: >
+          Width, in decades of P, of the windows of whitened difference residuals whose
+          sums test the model along the ladder.
+      residual_z_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 3.0
+        description: >
+          A window of residuals summing to more than this many standard deviations means
+          the data leave the model there: the top of the fit range moves below it. The
+          threshold is family-wise: the chance that any window of a range passes it by
+          noise alone equals that of one two-sided test at this many sigma.
+      noise_smoothing_decades:
+        type: number
+        exclusiveMinimum: 0
+        default: 2.0
+        description: >
+          Width, in decades of P, of the window over which the series bootstrap's SDs of
+          the differences and of the residuals are averaged (root mean square). With a few
+          series they scatter like chi with n-1 degrees of freedom, and together along a
+          ladder (one packing per series), so only a wide window averages that out.
+      low_branch_x_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-2
+        description: >
+          The 1/P branch: A refitted from the steps with P / P_c below this alone, and
+          compared with the whole fit's A.
+      crossover_x_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-2
+        description: Low end, in P / P_c, of the crossover decades that P_c is refitted from.
+      crossover_x_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e+2
+        description: High end, in P / P_c, of the crossover decades that P_c is refitted from.
+      collapse_P_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 3.0e-2
+        description: >
+          The collapse diagnostics (decades spanned, median and 90th-percentile deviation
+          from x^-1 + x^-1/2, hidden points) are taken over the steps with P up to this.
+      collapse_min_decades:
+        type: number
+        exclusiveMinimum: 0
+        default: 5.0
+        description: The collapse should span at least this many decades of P (a check, reported).
+      collapse_median_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.15
+        description: Largest median deviation of the collapse that passes its check (reported).
+      collapse_p90_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.5
+        description: Largest 90th-percentile deviation that passes the collapse check (reported).
       n_bootstrap:
         type: integer
         minimum: 10

@@ -2,14 +2,18 @@
 
 :func:`analyze` takes the local-pressure series of one system and returns the two
 outputs of the stage: the curve table (:func:`curve_frame`, one block per estimator)
-and the fit document (:func:`fit_curve` per estimator, the main one copied to the top,
-:func:`ladder_diagnostics`). The fit document is built in the file layout of
-``angoricity_fit``: uncertainties are ``<name>_err`` (bootstrap SDs over whole series)
-and ``<name>_ci`` (95 % percentile intervals); :func:`jamming.angoricity.files.fit_constant`
-turns one constant back into an :class:`jamming.estimate.Estimate`.
+and the fit document (:func:`jamming.angoricity.refit.fit_curve` per estimator, the main
+one copied to the top, :func:`ladder_diagnostics`). The fit document is built in the file
+layout of ``angoricity_fit``: uncertainties are ``<name>_err`` and ``<name>_ci``
+(:mod:`jamming.angoricity.refit` says how they are made);
+:func:`jamming.angoricity.files.fit_constant` turns one constant back into an
+:class:`jamming.estimate.Estimate`.
 
-Settings are :class:`AngoricitySettings`, whose defaults are the scene schema's
-(``angoricity.*``); this module has none of its own.
+The inputs must be distinct series of one system: :func:`system_of` refuses a mix of
+(d, N, m) and two series with the same (d, N, seed), whatever their file names.
+
+Settings are :class:`~jamming.angoricity.settings.AngoricitySettings`, whose defaults are
+the scene schema's (``angoricity.*``); this module has none of its own.
 
 This module must not read or write files, or compute local pressures.
 """
@@ -18,16 +22,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from jamming.angoricity.bootstrap import CurveResult, Ensemble, angoricity_curve
-from jamming.angoricity.chain import fit_angoricity
-from jamming.angoricity.pairs import METHODS, SHAPE_Z_LIMIT
-from jamming.config import section_defaults
+from jamming.angoricity.pairs import SHAPE_Z_LIMIT
+from jamming.angoricity.refit import SINGLE_SERIES_NOTE, fit_curve
+from jamming.angoricity.settings import AngoricitySettings
 
 __all__ = [
     "SINGLE_SERIES_NOTE",
@@ -40,165 +43,13 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class AngoricitySettings:
-    """The ``angoricity`` section of a scene; :meth:`from_config` fills in the schema's defaults."""
+def curve_frame(curve: CurveResult, columns: Mapping[str, np.ndarray]) -> pd.DataFrame:
+    """Rows of the angoricity_curve CSV for one estimator (layout: docs/contracts.md).
 
-    estimators: tuple[str, ...]
-    main_estimator: str
-    histogram_bins: int
-    fit_P_min: float | None
-    fit_P_max: float | None
-    n_bootstrap: int
-    bridge_gaps: bool
-
-    def __post_init__(self):
-        object.__setattr__(self, "estimators", tuple(self.estimators))
-        for name in self.estimators:
-            if name not in METHODS:
-                raise ValueError(f"estimator {name!r}: expected one of {METHODS}")
-        if self.main_estimator not in self.estimators:
-            raise ValueError(
-                f"main estimator {self.main_estimator!r} is not among the"
-                f" estimators {list(self.estimators)}"
-            )
-        if self.histogram_bins < 3:
-            raise ValueError(f"histogram_bins={self.histogram_bins}: expected at least 3")
-        if self.n_bootstrap < 0:
-            raise ValueError(f"n_bootstrap={self.n_bootstrap}: expected >= 0")
-
-    @classmethod
-    def from_config(
-        cls, section: Mapping[str, Any] | None = None, **overrides: Any
-    ) -> AngoricitySettings:
-        """Settings from a config section (or none) and overrides, the rest from the schema."""
-        values = {**section_defaults("angoricity"), **(section or {}), **overrides}
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(
-                f"unknown angoricity settings {unknown}: expected some of {sorted(known)}"
-            )
-        return cls(**values)
-
-
-def _interval(values: np.ndarray) -> tuple[float | None, float | None, float | None]:
-    values = values[np.isfinite(values)]
-    if values.size < 3:
-        return None, None, None
-    lo, hi = np.percentile(values, [2.5, 97.5])
-    return float(np.std(values, ddof=1)), float(lo), float(hi)
-
-
-SINGLE_SERIES_NOTE = (
-    "one series only: error bars are not estimable (clusters of one packing overlap and"
-    " are strongly correlated, so resampling them would understate the error several-fold);"
-    " run more seeds for A_err and P_c_err"
-)
-
-
-def fit_curve(
-    curve: CurveResult, d: int, m: int, P_min: float | None = None, P_max: float | None = None
-) -> dict:
-    """Fit A, P_c, offset; errors and intervals from refitting every bootstrap replicate.
-
-    Returns one estimator's fit in the ``angoricity_fit`` file layout (docs/contracts.md):
-    ``A_err``, ``P_c_err``, ``A_over_dm_err`` are bootstrap SDs over whole series, the
-    ``*_ci`` 95 % percentile intervals; all None (with ``note``) for a single series.
-    ``P_min``/``P_max`` None: the whole ladder.
+    ``columns``: the fit's per-step columns (:class:`jamming.angoricity.refit.FitOutput`):
+    ``alpha_err`` (of alpha - offset), ``alpha_scaled`` = (alpha - offset) / A and its
+    error, ``step_value_boot_err``, ``in_fit``.
     """
-    try:
-        fit = fit_angoricity(curve.P, curve.alpha, curve.step_stderr, P_min, P_max)
-    except ValueError as exc:
-        # The curve stands without a fit (a too-short ladder inside the range): say so.
-        keys = (
-            "A",
-            "c1",
-            "P_c",
-            "offset",
-            "A_over_dm",
-            "chi2_dof",
-            "A_err",
-            "A_ci",
-            "P_c_err",
-            "P_c_ci",
-            "A_over_dm_err",
-            "A_over_dm_ci",
-        )
-        return {
-            **{k: None for k in keys},
-            "fit_P_min": P_min,
-            "fit_P_max": P_max,
-            "n_points": 0,
-            "n_series": curve.n_series,
-            "n_bootstrap": 0,
-            "n_bootstrap_failed": 0,
-            "note": f"no fit: {exc}",
-        }
-    out = {
-        "A": fit.A,
-        "c1": fit.c1,
-        "P_c": fit.P_c if np.isfinite(fit.P_c) else None,
-        "offset": fit.offset,
-        "A_over_dm": fit.A / (d * m),
-        "fit_P_min": fit.P_min,
-        "fit_P_max": fit.P_max,
-        "n_points": fit.n_points,
-        "chi2_dof": fit.chi2_dof if np.isfinite(fit.chi2_dof) else None,
-        "n_series": curve.n_series,
-        "weights": "1/step_value_err^2 (iid) of each difference",
-        "A_err": None,
-        "A_ci": None,
-        "P_c_err": None,
-        "P_c_ci": None,
-        "A_over_dm_err": None,
-        "A_over_dm_ci": None,
-        "n_bootstrap": 0,
-        "n_bootstrap_failed": 0,
-        "note": "",
-    }
-    if not np.isfinite(fit.P_c):
-        out["note"] = "c1 = A/sqrt(P_c) <= 0 in the fit range: no crossover pressure. "
-    out["n_bridged"] = len(curve.bridged)
-    if curve.bridged:
-        out["note"] += (
-            f"{len(curve.bridged)} of {len(curve.pairs)} differences had no overlap"
-            " and were bridged by the variance estimator (step_method in the curve). "
-        )
-    if curve.boot_alpha is None:
-        out["note"] += SINGLE_SERIES_NOTE
-        return out
-    A_b, Pc_b, failed = [], [], 0
-    for row in curve.boot_alpha:
-        if not np.all(np.isfinite(row)):
-            failed += 1
-            continue
-        f = fit_angoricity(curve.P, row, curve.step_stderr, P_min, P_max)
-        A_b.append(f.A)
-        Pc_b.append(f.P_c)
-    A_b, Pc_b = np.array(A_b), np.array(Pc_b)
-    out["n_bootstrap"], out["n_bootstrap_failed"] = int(A_b.size), failed
-    err, lo, hi = _interval(A_b)
-    out["A_err"], out["A_ci"] = err, (None if lo is None else [lo, hi])
-    if err is not None:
-        out["A_over_dm_err"], out["A_over_dm_ci"] = err / (d * m), [lo / (d * m), hi / (d * m)]
-    err, lo, hi = _interval(Pc_b)
-    out["P_c_err"], out["P_c_ci"] = err, (None if lo is None else [lo, hi])
-    if np.isfinite(Pc_b).sum() < Pc_b.size:
-        out["note"] += (
-            f"{Pc_b.size - int(np.isfinite(Pc_b).sum())} bootstrap replicates had"
-            " no crossover (c1 <= 0) and are left out of P_c_err. "
-        )
-    if failed:
-        out["note"] += f"{failed} bootstrap replicates failed (a difference had no overlap). "
-    out["note"] = out["note"].strip()
-    return out
-
-
-def curve_frame(curve: CurveResult) -> pd.DataFrame:
-    """Rows of the angoricity_curve CSV for one estimator (layout: docs/contracts.md)."""
-    n = curve.P.size
-    nan = np.full(n, np.nan)
 
     def per_step(values):
         return np.concatenate([[np.nan], values])
@@ -210,10 +61,14 @@ def curve_frame(curve: CurveResult) -> pd.DataFrame:
             "k": curve.ks,
             "P": curve.P,
             "alpha": curve.alpha,
-            "alpha_err": curve.alpha_stderr if curve.boot_alpha is not None else nan,
+            "alpha_err": columns["alpha_err"],
+            "alpha_scaled": columns["alpha_scaled"],
+            "alpha_scaled_err": columns["alpha_scaled_err"],
+            "in_fit": columns["in_fit"],
             "n_series": curve.n_series,
             "step_value": per_step(np.array([p.value for p in curve.pairs])),
             "step_value_err": per_step(curve.step_stderr),
+            "step_value_boot_err": columns["step_value_boot_err"],
             "step_n_series": per_step(curve.n_series_pair.astype(float)),
             "step_method": [""] + [p.method for p in curve.pairs],
             "separation": per_step(np.array([g.separation for g in diag])),
@@ -246,20 +101,65 @@ def ladder_diagnostics(curves: Mapping[str, CurveResult]) -> dict:
     return out
 
 
+def _series_name(s) -> str:
+    return str(getattr(s, "path", None) or "a local-pressure series")
+
+
 def system_of(series_list: Sequence) -> tuple[int, int, int]:
-    """(d, N, m) shared by every series, from their attributes; ValueError if they mix."""
+    """(d, N, m) shared by every series, from their attributes; ValueError if they mix.
+
+    Also ValueError for two series of the same (d, N, seed): the same series given twice
+    (under any names), or two runs from the same random start, which are not
+    independent. The series bootstrap needs independent series.
+    """
     if not series_list:
         raise ValueError("no local-pressure series given")
     systems = set()
+    seen: dict[tuple[int, int, int], Any] = {}
     for s in series_list:
         try:
             systems.add((int(s.attrs["d"]), int(s.attrs["N"]), int(s.attrs["m"])))
+            key = (int(s.attrs["d"]), int(s.attrs["N"]), int(s.attrs["seed"]))
         except KeyError as exc:
-            where = getattr(s, "path", None) or "a local-pressure series"
-            raise ValueError(f"{where}: no attribute {exc.args[0]!r} (expected d, N, m)") from None
+            raise ValueError(
+                f"{_series_name(s)}: no attribute {exc.args[0]!r} (expected d, N, m, seed)"
+            ) from None
+        if key in seen:
+            first = seen[key]
+            same = _provenance(first) == _provenance(s)
+            what = (
+                "the same series given twice"
+                if same
+                else "two runs from the same random start (their provenance differs)"
+            )
+            raise ValueError(
+                f"{_series_name(s)} and {_series_name(first)} are both d={key[0]}, N={key[1]},"
+                f" seed={key[2]}: {what}; expected independent series, one per seed"
+            )
+        seen[key] = s
     if len(systems) != 1:
         raise ValueError(f"the inputs mix systems (d, N, m) = {sorted(systems)}; expected one")
     return systems.pop()
+
+
+def _provenance(s) -> tuple:
+    """What says which run made a series (without its creation time)."""
+    prov = dict(s.attrs.get("provenance") or {})
+    prov.pop("created_utc", None)
+    return tuple(sorted((k, str(v)) for k, v in prov.items()))
+
+
+def _compare_estimators(fits: Mapping[str, dict]) -> dict:
+    """The fitted constants of every estimator side by side (histogram against binless)."""
+    keys = ("A", "A_err", "P_c", "P_c_err", "chi2_dof", "fit_P_max")
+    out = {}
+    for name, fit in fits.items():
+        row = {k: fit.get(k) for k in keys}
+        col = fit.get("collapse") or {}
+        row["collapse_median_deviation"] = col.get("median_deviation")
+        row["collapse_p90_deviation"] = col.get("p90_deviation")
+        out[name] = row
+    return out
 
 
 def analyze(
@@ -280,9 +180,7 @@ def analyze(
     if not isinstance(settings, AngoricitySettings):
         settings = AngoricitySettings.from_config(settings, **overrides)
     elif overrides:
-        settings = AngoricitySettings.from_config(
-            {f.name: getattr(settings, f.name) for f in fields(settings)}, **overrides
-        )
+        settings = settings.replace(**overrides)
     d, n, m = system_of(series_list)
     ens = Ensemble.from_series(series_list)
     curves, fits, frames = {}, {}, []
@@ -298,14 +196,17 @@ def analyze(
             **options,
         )
         curves[name] = curve
-        fits[name] = fit_curve(curve, d, m, settings.fit_P_min, settings.fit_P_max)
-        frames.append(curve_frame(curve))
+        out = fit_curve(curve, d, m, settings)
+        fits[name] = out.doc
+        frames.append(curve_frame(curve, out.columns))
     if ens.dropped:
         for fit in fits.values():
             fit["note"] = (
                 f"{ens.dropped} ladder steps reached by a single series were left"
                 f" out. {fit['note']}"
             ).strip()
+    diagnostics = ladder_diagnostics(curves)
+    diagnostics["estimators_compared"] = _compare_estimators(fits)
     doc = {
         "main_estimator": settings.main_estimator,
         "d": d,
@@ -315,7 +216,7 @@ def analyze(
         "reference_k": int(ens.ks[ens.reference]),
         "steps_dropped": ens.dropped,
         "estimators": fits,
-        "diagnostics": ladder_diagnostics(curves),
+        "diagnostics": diagnostics,
     }
     doc.update({k: v for k, v in fits[settings.main_estimator].items()})
     return pd.concat(frames, ignore_index=True), doc

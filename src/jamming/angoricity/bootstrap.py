@@ -244,6 +244,12 @@ class CurveResult:
     boot_alpha: np.ndarray | None  # (n_boot, n_steps), NaN rows where a replicate failed
     n_series: int
     bridged: tuple = ()  # pairs (index a: steps a, a+1) bridged by the variance estimator
+    boot_counts: np.ndarray | None = None  # (n_boot, n_series) multiplicities of the draws
+
+    @property
+    def boot_steps(self) -> np.ndarray | None:
+        """Replicate values of every difference (n_boot, n_steps - 1); None with one series."""
+        return None if self.boot_alpha is None else np.diff(self.boot_alpha, axis=1)
 
     @property
     def step_stderr(self) -> np.ndarray:
@@ -252,7 +258,11 @@ class CurveResult:
 
     @property
     def alpha_stderr(self) -> np.ndarray:
-        """Bootstrap SD of alpha at every step (NaN with one series); file column alpha_err."""
+        """Bootstrap SD of alpha anchored at the reference step (NaN with one series).
+
+        It holds the common shift that the fit's offset absorbs: not the error of a point
+        of the collapse (that is :mod:`jamming.angoricity.refit`'s ``alpha_err``).
+        """
         if self.boot_alpha is None:
             return np.full(self.P.size, np.nan)
         ok = np.all(np.isfinite(self.boot_alpha), axis=1)
@@ -360,5 +370,14 @@ def angoricity_curve(
         )
         boot_alpha -= boot_alpha[:, ref : ref + 1]
     return CurveResult(
-        method, ens.P.copy(), ens.ks.copy(), alpha, pairs, used, boot_alpha, n_s, tuple(bridged)
+        method,
+        ens.P.copy(),
+        ens.ks.copy(),
+        alpha,
+        pairs,
+        used,
+        boot_alpha,
+        n_s,
+        tuple(bridged),
+        counts,
     )

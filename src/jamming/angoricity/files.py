@@ -10,10 +10,15 @@
   ``reference_k``, ``steps_dropped``, ``diagnostics``. Written by :func:`write_fit`
   (NaN and infinities become null), read by :func:`load_fit`.
 
-Uncertainties are ``<quantity>_err`` in both files (``alpha_err``, ``step_value_err``,
-``A_err``, ``P_c_err``, ``A_over_dm_err``); :func:`fit_constant` gives one fitted
-constant as an :class:`jamming.estimate.Estimate` (``.stderr``). Layouts:
-docs/contracts.md.
+Uncertainties are ``<quantity>_err`` in both files (``alpha_err``, ``alpha_scaled_err``,
+``step_value_err``, ``step_value_boot_err``, ``A_err``, ``P_c_err``, ``A_over_dm_err``,
+``offset_err``); :func:`fit_constant` gives one fitted constant as an
+:class:`jamming.estimate.Estimate` (``.stderr``). The curve's ``alpha_err`` is the error
+of alpha - offset (the offset refitted in every bootstrap replicate), ``alpha_scaled`` =
+(alpha - offset) / A the points of Fig. 3 and ``in_fit`` whether a step is inside the fit
+range found from the data; the fit's ``fit_range``, ``branches``, ``collapse``,
+``warnings`` and ``curve_draws`` are described in :mod:`jamming.angoricity.refit`.
+Layouts: docs/contracts.md.
 
 Everything a file is about is read from the file itself, never from its path. This
 module must not compute anything.

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from jamming.angoricity.chain import chain, fit_angoricity
+from jamming.angoricity.chain import chain
+from jamming.angoricity.fit import fit_angoricity
 from jamming.testsystems.ladders import (
     LADDER_A,
     LADDER_P_C,

@@ -3,12 +3,35 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from jamming import io
-from jamming.angoricity import METHODS, AngoricitySettings, analyze, write_curve, write_fit
+from jamming.angoricity import (
+    METHODS,
+    AngoricitySettings,
+    analyze,
+    system_of,
+    write_curve,
+    write_fit,
+)
 from jamming.commands import add_config_hash
 from jamming.config import default
 from jamming.localpressure import load_samples
+
+# Settings of the fit, its range and its checks: one option each, named as in the schema.
+FIT_OPTIONS = (
+    ("fit_min_decades", "shortest fit range, decades of P"),
+    ("residual_window_decades", "window of residuals that tests the model, decades of P"),
+    ("residual_z_max", "a window of residuals beyond this many SDs leaves the model"),
+    ("noise_smoothing_decades", "window, decades of P, smoothing the bootstrap's SDs"),
+    ("low_branch_x_max", "A of the 1/P branch from P/P_c below this"),
+    ("crossover_x_min", "low end of the crossover decades (P/P_c)"),
+    ("crossover_x_max", "high end of the crossover decades (P/P_c)"),
+    ("collapse_P_max", "collapse diagnostics over P up to this"),
+    ("collapse_min_decades", "check: the collapse spans this many decades"),
+    ("collapse_median_max", "check: median deviation at most this"),
+    ("collapse_p90_max", "check: 90th-percentile deviation at most this"),
+)
 
 
 def register(subparsers) -> None:
@@ -18,8 +41,10 @@ def register(subparsers) -> None:
         description=(
             "Chains angoricity differences of neighbouring ladder steps (samples pooled over"
             " the series), bootstraps whole series for the error bars, and fits"
-            " alpha = A (1/P + 1/sqrt(P_c P)) + offset over [--fit-P-min, --fit-P-max]."
-            " Defaults are the scene schema's (angoricity.*)."
+            " alpha = A (1/P + 1/sqrt(P_c P)) + offset (GLS on the differences) from"
+            " --fit-P-min up to where the residuals leave the model (at most --fit-P-max);"
+            " every replicate refits A, P_c and the offset. Defaults are the scene"
+            " schema's (angoricity.*)."
         ),
     )
     p.add_argument(
@@ -59,8 +84,17 @@ def register(subparsers) -> None:
         "--fit-P-max",
         type=float,
         default=default("angoricity.fit_P_max"),
-        help="high end of the fit range (default: %(default)s)",
+        help="cap of the fit range; its top is found from the data below it"
+        " (default: %(default)s = the top of the ladder)",
     )
+    for key, text in FIT_OPTIONS:
+        p.add_argument(
+            "--" + key.replace("_", "-"),
+            dest=key,
+            type=float,
+            default=default(f"angoricity.{key}"),
+            help=f"{text} (default: %(default)s)",
+        )
     p.add_argument(
         "--n-bootstrap",
         type=int,
@@ -76,7 +110,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")
     add_config_hash(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("curve", "fit"), memory="angoricity")
 
 
 def run(args) -> int:
@@ -94,8 +128,10 @@ def run(args) -> int:
         fit_P_max=args.fit_P_max,
         n_bootstrap=args.n_bootstrap,
         bridge_gaps=args.bridge_gaps,
+        **{key: getattr(args, key) for key, _ in FIT_OPTIONS},
     )
     series = [load_samples(path) for path in args.inputs]
+    system_of(series)  # distinct series of one system, before any work
     frame, doc = analyze(series, settings, seed=args.seed)
     record = io.provenance(
         args.config_hash,
@@ -118,6 +154,10 @@ def run(args) -> int:
     )
     print(
         f"angoricity: d={doc['d']} N={doc['N']} m={doc['m']}, {len(series)} series,"
-        f" {doc['main_estimator']}: {result} {doc.get('note', '')} -> {args.curve}, {args.fit}"
+        f" {doc['main_estimator']}: {result}, fit range [{doc.get('fit_P_min')},"
+        f" {doc.get('fit_P_max')}] -> {args.curve}, {args.fit}"
     )
+    for name, fit in doc["estimators"].items():
+        for text in fit.get("warnings", []):
+            print(f"warning: angoricity d={doc['d']} N={doc['N']} {name}: {text}", file=sys.stderr)
     return 0

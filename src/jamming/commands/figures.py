@@ -55,7 +55,7 @@ def register(subparsers) -> None:
         help="config figures.formats",
     )
     add_config_hash(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("out",))
 
 
 def _arguments(args, module) -> dict:

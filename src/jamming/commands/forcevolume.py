@@ -1,4 +1,5 @@
-"""``jamming forcevolume``: the force volume V_f of every ladder step of a rigidity series.
+"""``jamming forcevolume``: the force volume V_f of the ladder steps of a rigidity series
+that the figures need (Delta Z <= --max-delta-z, at most --max-per-delta-z per Delta Z).
 
 Reads a ``rigidity_series`` file (``jamming.rigidity.load_rigidity``), writes the
 ``forcevolume_series`` CSV of docs/contracts.md. Argument checks only; the work is in
@@ -21,7 +22,8 @@ def register(subparsers) -> None:
         "forcevolume",
         help="force volume V_f (solid angle of the SSS force cone) of each ladder step",
         description=(
-            "For every ladder step with Delta Z <= --max-delta-z: V_f, the area on S^(Delta Z)"
+            "For the ladder steps with Delta Z <= --max-delta-z (at most --max-per-delta-z of"
+            " each Delta Z, spread evenly in P): V_f, the area on S^(Delta Z)"
             " of {lambda : F lambda >= 0} for the orthonormal SSS basis F, with its error bar."
             " 'auto' uses the exact hull/triangulation method up to --exact-max-delta-z (within"
             " --exact-time-budget) and the rare-event estimator beyond."
@@ -36,6 +38,13 @@ def register(subparsers) -> None:
         type=int,
         default=default("forcevolume.max_delta_z"),
         help="largest Delta Z to compute (default %(default)s)",
+    )
+    p.add_argument(
+        "--max-per-delta-z",
+        type=int,
+        default=default("forcevolume.max_per_delta_z") or 0,
+        help="at most this many steps per Delta Z, spread evenly in P; 0: every step"
+        " (default %(default)s)",
     )
     p.add_argument(
         "--method",
@@ -79,7 +88,7 @@ def register(subparsers) -> None:
         default=None,
         help="seed of the series (random streams and provenance); default: the rigidity file's",
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("output",), memory="forcevolume")
 
 
 def run(args) -> int:
@@ -106,6 +115,7 @@ def run(args) -> int:
         )
     settings = SeriesSettings(
         max_delta_z=args.max_delta_z,
+        max_per_delta_z=args.max_per_delta_z,
         method=args.method,
         exact_max_delta_z=args.exact_max_delta_z,
         n_runs=args.n_runs,

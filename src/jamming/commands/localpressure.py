@@ -47,7 +47,7 @@ def register(subparsers) -> None:
         help="seed of the cluster draws (default: the series' seed)",
     )
     add_config_hash(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("output",), memory="localpressure")
 
 
 def run(args) -> int:

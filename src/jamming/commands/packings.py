@@ -17,7 +17,14 @@ from jamming.config import default
 SCHEMA_OPTIONS = (
     ("--P-start", "P_start", float, "pressure of the first packing, set from random positions"),
     ("--P-max", "P_max", float, "high end of the ladder"),
-    ("--P-floor", "P_floor", float, "safety stop on the way down (with a warning)"),
+    ("--P-min", "P_min", float, "low end of the ladder"),
+    (
+        "--isostatic-decades",
+        "isostatic_decades",
+        float,
+        "go on at least this many decades below the first step with Delta Z = 0",
+    ),
+    ("--P-floor", "P_floor", float, "no target below this"),
     ("--n-per-decade", "n_per_decade", int, "ladder steps per decade of pressure"),
     ("--P-tolerance", "P_tolerance", float, "accept a step when |P/P_target - 1| <= this"),
     (
@@ -28,12 +35,7 @@ SCHEMA_OPTIONS = (
     ),
     ("--max-adjustments", "max_adjustments", int, "secant density adjustments per step"),
     ("--max-fire-iterations", "max_fire_iterations", int, "FIRE budget of one minimisation"),
-    (
-        "--plateau-decades",
-        "plateau_decades",
-        float,
-        "low end also when the contact network is unchanged over this many decades",
-    ),
+    ("--protocol", "protocol", str, "how a step reaches its target: continuation or secant"),
 )
 
 
@@ -42,8 +44,9 @@ def register(subparsers) -> None:
         "packings",
         help="pressure ladder of one (d, N, seed) series -> packings_series HDF5",
         description="Random start, P = P_start, then n_per_decade steps per decade down to"
-        " Delta Z = 0 and up to P_max; checkpoints every step into <out>.partial/ and resumes"
-        " (a checkpoint of other settings is refused; --no-resume starts afresh).",
+        " P_min (on the isostatic network below Delta Z = 0) and up to P_max; checkpoints"
+        " every step into <out>.partial/ and resumes (a checkpoint of other settings is"
+        " refused; --no-resume starts afresh).",
     )
     p.add_argument("--d", type=int, required=True, help="spatial dimension (2..8)")
     p.add_argument("--N", type=int, required=True, help="number of particles (>= d + 2)")
@@ -55,7 +58,11 @@ def register(subparsers) -> None:
         value = default(f"packing.{key}")
         p.add_argument(option, dest=key, type=kind, default=value, help=f"{text} (default {value})")
     p.add_argument(
-        "--stop-delta-z", type=int, default=0, help="low end: stop once Delta Z <= this (default 0)"
+        "--stop-delta-z",
+        type=int,
+        default=None,
+        help="stop the way down at the first step with Delta Z <= this (the Figure 1 series,"
+        " config figure1.stop_delta_z; default: go on to the low end pressure)",
     )
     p.add_argument(
         "--no-resume",
@@ -64,7 +71,7 @@ def register(subparsers) -> None:
         help="discard the steps saved in <out>.partial/ and start afresh",
     )
     add_config_hash(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("out",), memory="packings")
 
 
 def run(args) -> int:

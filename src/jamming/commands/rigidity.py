@@ -40,6 +40,14 @@ def register(subparsers) -> None:
         help="dense SVD, sparse factorisation, or auto (dense for small R; default)",
     )
     p.add_argument(
+        "--factorization",
+        choices=["multifrontal", "superlu"],
+        default=default("rigidity.factorization"),
+        help="factor of K = R'^T R' in the sparse route: multifrontal Cholesky (nested"
+        " dissection, LAPACK fronts) or scipy's SuperLU (the route before issue 15)"
+        " (default %(default)s: config key rigidity.factorization)",
+    )
+    p.add_argument(
         "--no-resume",
         action="store_true",
         help="start afresh: remove the steps an earlier run saved in <output>.partial/"
@@ -47,7 +55,7 @@ def register(subparsers) -> None:
     )
     add_config_hash(p)
     p.add_argument("--seed", type=int, default=None, help="seed of the series (provenance)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("output",))
 
 
 def run(args) -> int:
@@ -67,6 +75,7 @@ def run(args) -> int:
         source=str(args.packings),
         sss_max_delta_z=int(args.sss_max_delta_z),
         method=args.method,
+        factorization=args.factorization,
     )
     analyze_series(
         series,
@@ -76,6 +85,7 @@ def run(args) -> int:
         method=args.method,
         resume=not args.no_resume,
         log=lambda line: print(line, flush=True),
+        factorization=args.factorization,
     )
     print(f"wrote {args.output}")
     return 0

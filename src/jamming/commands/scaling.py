@@ -64,7 +64,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="summary.csv")
     p.add_argument("--fits-out", required=True, help="diagnostics JSON (fit ranges, intervals)")
     p.add_argument("--entropy-out", required=True, help="entropy-comparison curves CSV")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, outputs=("out", "fits_out", "entropy_out"))
 
 
 def run(args) -> int:

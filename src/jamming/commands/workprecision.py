@@ -46,7 +46,7 @@ def register(subparsers) -> None:
         help="folder of the reference packings (forcevolume only)",
     )
     add_config_hash(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, output_dirs=("out", "figures"))
 
 
 def run(args) -> int:

@@ -26,7 +26,9 @@ def plot_force_volume(fv: pd.DataFrame, d: int, N: int, summary: pd.DataFrame):
     """fv: columns delta_z, log_V_f (all series of (d, N)); summary: the summary table."""
     fig = style.figure(style.COLUMN, 2.7)
     ax = fig.add_subplot(111)
-    fv = fv[np.isfinite(fv["log_V_f"])]
+    fv = fv[np.isfinite(fv["log_V_f"].to_numpy(dtype=float))]
+    if fv.empty:  # every series ended above the force-volume range (the summary's notes)
+        ax.text(0.5, 0.5, "no force volumes", transform=ax.transAxes, ha="center")
     groups = sorted(fv.groupby("delta_z"), key=lambda g: g[0])
     dz = np.array([g[0] for g in groups], dtype=float)
     values = [g[1]["log_V_f"].to_numpy() * LOG10E for g in groups]
@@ -60,7 +62,8 @@ def plot_force_volume(fv: pd.DataFrame, d: int, N: int, summary: pd.DataFrame):
     ax.set_xlabel(r"$\Delta Z$")
     ax.set_ylabel(r"$\log_{10} V_f$")
     ax.set_title(f"$d={d}$, $N={N}$", loc="left")
-    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 0.0), frameon=False)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 0.0), frameon=False)
     if len(summary) > 0:
         ins = ax.inset_axes([0.13, 0.3, 0.3, 0.27])
         inset_vs_n(ins, summary, "gamma", "gamma_err", r"$\gamma$", log=True)
@@ -84,12 +87,15 @@ def make(
     """
     from jamming.scaling import load_summary, read_forcevolume
 
-    frames = []
+    frames, found = [], 0
     for path in forcevolume:
         series = read_forcevolume(path)
         if (series.d, series.N) == (d, N):
-            frames.append(series.table)
-    if not frames:
+            found += 1
+            frames.append(series.table.astype({"delta_z": float, "log_V_f": float}))
+    if not found:
         raise ValueError(f"no force-volume series of the main system d={d}, N={N} among the inputs")
+    # an empty series (no step in the force-volume range) adds nothing
+    frames = [f for f in frames if len(f)] or frames[:1]
     fig = plot_force_volume(pd.concat(frames, ignore_index=True), d, N, load_summary(summary).table)
     return style.save(fig, out_stem, formats)

@@ -36,12 +36,12 @@ _EXTRA_MARKERS = {
     4: "x",
     5: "P",
     6: "X",
-    7: "v",
+    7: "d",  # not "v": too close to N = 4096's "^" at small sizes
     9: "D",
     11: "p",
     13: "h",
     14: "*",
-    15: "<",
+    15: "v",
     16: ">",
 }
 
@@ -71,7 +71,7 @@ def marker(n: int) -> str:
     n = int(n)
     if n in MARKERS:
         return MARKERS[n]
-    return _EXTRA_MARKERS.get(int(round(math.log2(n))), "d")
+    return _EXTRA_MARKERS.get(int(round(math.log2(n))), "8")
 
 
 def apply() -> None:

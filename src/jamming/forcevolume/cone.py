@@ -13,6 +13,7 @@ This module only prepares cones: it computes no solid angle and picks no method.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -38,21 +39,36 @@ class Cone:
         return self.rank == self.k
 
 
-def prepare_cone(C, zero_tol: float = 1e-12, rank_tol: float = 1e-10) -> Cone:
+def prepare_cone(C, zero_tol: float = 0.0, rank_tol: float = 1e-10) -> Cone:
     """Validate C, drop zero rows, normalise, remove duplicates, project onto the row space.
 
-    Raises ValueError for input that is not a finite 2-d array with at least one column.
+    Scaling a row does not change the cone, so each row is first divided by its largest
+    absolute entry (a power of two away from 1 for any finite row): its norm is then
+    computed without overflow (rows of 1e300) or underflow (rows of 1e-300), and a row
+    is never judged by its size relative to the others. A row is dropped as zero only
+    when its largest absolute entry is <= ``zero_tol`` (default 0: exactly zero rows,
+    the constraint 0 >= 0 that every point satisfies); ``force_volume`` passes a
+    rounding-level tolerance, meaningful there because an orthonormal basis has a scale.
+
+    Raises ValueError for input that is not a finite 2-d array with at least one column,
+    or for a ``zero_tol`` that is negative or not finite.
     """
     C = np.asarray(C, dtype=float)
     if C.ndim != 2 or C.shape[1] < 1:
         raise ValueError(f"C must be an (m, k) array with k >= 1, got shape {C.shape}")
     if not np.all(np.isfinite(C)):
-        raise ValueError("C contains NaN or infinite entries")
+        bad = np.flatnonzero(~np.all(np.isfinite(C), axis=1))
+        raise ValueError(
+            f"C contains NaN or infinite entries ({bad.size} rows, the first is row {bad[0]}):"
+            " a constraint must be a finite vector"
+        )
+    if not (math.isfinite(zero_tol) and zero_tol >= 0.0):
+        raise ValueError(f"zero_tol must be a finite number >= 0, got {zero_tol!r}")
     m, k = C.shape
-    norms = np.linalg.norm(C, axis=1)
-    scale = norms.max() if m else 0.0
-    keep = norms > zero_tol * scale if scale > 0 else np.zeros(m, dtype=bool)
-    rows = C[keep] / norms[keep, None]
+    scale = np.max(np.abs(C), axis=1) if m else np.zeros(0)
+    keep = scale > zero_tol
+    rows = C[keep] / scale[keep, None]  # entries in [-1, 1], one of them +-1
+    rows /= np.linalg.norm(rows, axis=1)[:, None]  # norms in [1, sqrt(k)]
     if rows.shape[0] > 1:
         # Duplicated contacts (or rows equal after normalisation) add nothing.
         _, first = np.unique(np.round(rows, 13), axis=0, return_index=True)
@@ -96,23 +112,27 @@ def slice_coordinates(rows: np.ndarray, u: np.ndarray):
 
 
 def _bounding_box(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact axis-aligned bounding box of Pi = {x : G x >= -1} (2 (r-1) LPs)."""
+    """Exact axis-aligned bounding box of Pi = {x : G x >= -1} (2 (r-1) LPs).
+
+    The variables are free: artificial bounds as large as 1e12 made HiGHS fail on
+    pinched cones (status "unknown" on about one packing step in four at Delta Z ~ 10).
+    A pointed cone has a bounded cross-section; an unbounded LP means it is not pointed.
+    """
     m, dim = G.shape
     lo = np.empty(dim)
     hi = np.empty(dim)
-    big = 1e12
     for i in range(dim):
         for sign, store in ((1.0, lo), (-1.0, hi)):
             c = np.zeros(dim)
             c[i] = sign
-            res = optimize.linprog(
-                c, A_ub=-G, b_ub=np.ones(m), bounds=[(-big, big)] * dim, method="highs"
-            )
+            res = optimize.linprog(c, A_ub=-G, b_ub=np.ones(m), bounds=(None, None), method="highs")
+            if res.status == 3:
+                raise SolidAngleError(
+                    "cross-section is unbounded: the cone is numerically not pointed"
+                )
             if res.status != 0:
                 raise SolidAngleError(f"bounding-box LP failed: {res.message}")
             store[i] = res.x[i]
-    if np.any(np.abs(lo) > 0.5 * big) or np.any(np.abs(hi) > 0.5 * big):
-        raise SolidAngleError("cross-section is unbounded: the cone is numerically not pointed")
     return lo, hi
 
 
@@ -202,7 +222,7 @@ def reduce_cone(cone: Cone, interior_tol: float = 1e-10, reduce: bool = True) ->
         idx, info = np.arange(G.shape[0]), {"n_rows": G.shape[0], "skipped": True}
     diagnostics = {
         "interior_margin": margin,
-        "n_irredundant": int(idx.size),
+        "n_irredundant": int(idx.size) if reduce else None,
         "reduction": info,
         "seconds_interior": t1 - t0,
         "seconds_reduce": time.perf_counter() - t1,

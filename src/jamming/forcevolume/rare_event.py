@@ -13,15 +13,21 @@ Method (sequential Monte Carlo on a Gaussian path, not plain subset simulation):
    exact whatever the quality of this fit; the fit only sets the cost.
 3. In whitened coordinates z = mu + L x (Sigma = L L^T) the start q0 = N(mu, c Sigma)
    is mostly inside the cone; q0(K) is estimated by direct sampling.
-4. Tempering along pi_beta ~ q0^(1-beta) phi^beta 1_K from beta = 0 to 1 with adaptive
-   steps (conditional ESS), resampling, and sweeps of three exact moves: elliptical
+4. Tempering along pi_beta ~ q0^(1-beta) phi^beta 1_K from beta = 0 to 1, resampling,
+   and sweeps of three exact moves: elliptical
    slice sampling with a prior fitted to the cone (analytic ellipse/constraint
    intersection as in LIN-ESS, Gessner, Kanjilal & Hennig 2020, then shrinkage on the
    remaining smooth factor), and two slice-sampled scale moves (about the EP mean, and
-   about the apex: the radial chi move).  Sweeps per step adapt: they go on until the
-   log-weight statistic has decorrelated from its value after resampling.
-   log P = log q0(K) + sum of log mean incremental weights (unbiased in P up to the
-   O(1/N) effect of the adaptive schedule).
+   about the apex: the radial chi move).  A pilot run adapts the schedule (the scale c
+   of q0, the steps in beta by the conditional ESS, the sweeps per step until the
+   log-weight statistic has decorrelated); the n_runs runs then follow it unchanged,
+   so that each run's P = q0(K) * prod of mean incremental weights is unbiased.  An
+   adaptive run picks its steps with the particles it weights, which biases log P by
+   O(1/N): -0.017 nats at N = 100 and -0.006 at N = 400 on real packings, the offset
+   against the exact method (benchmarks/bench_rare_event.py --part offset).
+5. log P = log of the mean of the runs' P, plus s^2 / 2 (s the relative standard error
+   of that mean from the runs' spread): the log of a mean of R unbiased estimates is low
+   by var / 2R, which the correction removes to second order.
 
 The kernels (``jamming.forcevolume.rare_event_kernels``) use only quantities fixed
 before a run (the EP fit of ``jamming.forcevolume.gaussian_fit``, beta), never the
@@ -31,8 +37,8 @@ subset-simulation prototype (docs/science.md section 8).  Subset simulation need
 of steps set by how far the EP fit is from the truncated normal, which grows far more
 slowly.
 
-This module is the driver: input checks, the start sample, tempering, weights,
-resampling and the error bar. What it must not do: reduce redundant rows, compute solid
+This module is the driver: input checks, the EP fit, the pilot, the runs
+(``jamming.forcevolume.rare_event_run``) and the error bar. What it must not do: reduce redundant rows, compute solid
 angles or pick methods (that is ``jamming.forcevolume.cone`` and
 ``jamming.forcevolume.solid_angle``), or return a number without saying whether it
 converged.
@@ -49,20 +55,22 @@ from scipy.optimize import linprog
 
 from jamming.estimate import Estimate
 from jamming.forcevolume.gaussian_fit import Whitened, ep_fit
-from jamming.forcevolume.rare_event_kernels import ess_sweep
+from jamming.forcevolume.rare_event_run import log_mean_exp, smc_run
 
 
 @dataclass(kw_only=True)
 class RareEventResult(Estimate):
     """P = Prob(A z >= 0) from n_runs independent SMC runs, kept in log space.
 
-    - ``value``: P itself, the mean of the runs' probabilities (unbiased in P). It
-      underflows to 0 long before ``log_p`` does: use ``log_p``.
+    - ``log_p``: the estimate of log P, unbiased in log P to second order: the log of the
+      mean of the runs' P (``diagnostics["log_mean_p"]``, the mean being unbiased in P)
+      plus half the squared relative standard error of that mean
+      (``diagnostics["log_correction"]``); ``log_stderr``: its standard error (= the
+      relative error of P), the larger of the delta-method error from the spread of the
+      runs and the one the weights alone imply (perfect mixing).
+    - ``value``: exp(log_p). It underflows to 0 long before ``log_p`` does: use ``log_p``.
     - ``stderr``: the one-sigma standard error of ``value`` (= ``value * log_stderr``;
       nan where ``log_stderr`` is infinite).
-    - ``log_p``: log of ``value``; ``log_stderr``: its standard error (= the relative
-      error of P), the larger of the delta-method error from the spread of the runs and
-      the one the weights alone imply (perfect mixing).
     - ``run_log_p``, ``n_levels``: log P and the number of tempering steps of each run;
       ``seconds``: wall time.
 
@@ -133,176 +141,6 @@ def _interior_margin(A):
     return float(res.x[-1]), res.x[:k]
 
 
-# ------------------------------------------------------------------------ one run
-
-
-def _log_mean_exp(v):
-    mx = np.max(v)
-    if not np.isfinite(mx):
-        return mx
-    return mx + math.log(np.mean(np.exp(v - mx)))
-
-
-def _ess_fraction(logw):
-    w = np.exp(logw - np.max(logw))
-    return (w.sum() ** 2) / (w.size * np.dot(w, w))
-
-
-def _next_delta(u, room, target):
-    """Largest beta increment <= room with ESS(exp(delta u)) / N >= target (bisection)."""
-    if _ess_fraction(room * u) >= target:
-        return room
-    lo, hi = 0.0, room
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if _ess_fraction(mid * u) >= target:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-def _systematic_resample(logw, rng):
-    w = np.exp(logw - np.max(logw))
-    cw = np.cumsum(w)
-    cw /= cw[-1]
-    n = w.size
-    pos = (rng.random() + np.arange(n)) / n
-    return np.minimum(np.searchsorted(cw, pos), n - 1)
-
-
-def _initial_sample(w, n, rng, c_start, min_fraction):
-    """Draw from q0 = N(0, c I) (whitened), shrinking c until enough land in the cone."""
-    c = c_start
-    for _ in range(60):
-        X = rng.standard_normal((n, w.k)) * math.sqrt(c)
-        inside = np.all(X @ w.Bt + w.b0 >= 0.0, axis=1)
-        n_in = int(inside.sum())
-        if n_in >= min_fraction * n:
-            return c, X, inside, n_in
-        c *= 0.5
-    return c, X, inside, n_in
-
-
-def _smc_run(
-    w,
-    rng,
-    n,
-    n_moves,
-    ess_target,
-    max_levels,
-    c_start,
-    min_fraction,
-    max_shrink,
-    moves,
-    max_moves,
-    decorrelation,
-):
-    c, X0, inside, n_in = _initial_sample(w, n, rng, c_start, min_fraction)
-    log_p = math.log(n_in / n) if n_in > 0 else -math.inf
-    diag = {"c": c, "q0_fraction": n_in / n, "betas": [0.0]}
-    if n_in == 0:
-        diag["stop"] = "no initial sample inside the cone"
-        return log_p, 0, False, diag, X0
-    idx = rng.choice(np.flatnonzero(inside), size=n, replace=True)
-    X = np.ascontiguousarray(X0[idx])
-    beta = 0.0
-    steps = 0
-    # sum of the weights' squared coefficients of variation (plus the binomial one of
-    # the start); chi2 / n is var(log P) of a run if the moves decorrelated fully
-    chi2 = (1.0 - n_in / n) / (n_in / n)
-    acc_t = acc_arc = 0.0
-    shrinks = caps = rounds = n_moved = 0
-    unique = []
-    sweeps = []
-
-    def move(X, beta):
-        nonlocal acc_t, acc_arc, shrinks, caps, rounds, n_moved
-        s = 1.0 / ((1.0 - beta) / c + beta)
-        BX = np.ascontiguousarray(X @ w.Bt)
-        HX = np.ascontiguousarray(X @ w.H)
-        u0 = w.log_ratio(X, HX, c)
-        for sweep in range(max_moves):
-            if sweep >= n_moves:
-                # stop once the log-weight statistic U has decorrelated from its value
-                # after resampling: U is what the next step weights by, and a lagging U
-                # is what biases an under-mixed run low
-                u = w.log_ratio(X, HX, c)
-                if np.std(u) == 0.0 or np.std(u0) == 0.0:
-                    break
-                if np.corrcoef(u0, u)[0, 1] <= decorrelation:
-                    break
-            NU = rng.standard_normal(X.shape) * math.sqrt(s)
-            BN = np.ascontiguousarray(NU @ w.Bt)
-            HN = np.ascontiguousarray(NU @ w.H)
-            seed = int(rng.integers(1, 2**31 - 1))
-            st, sa, ns, nc, nr = ess_sweep(
-                X,
-                BX,
-                HX,
-                NU,
-                BN,
-                HN,
-                w.b0,
-                w.gvec,
-                w.mt,
-                w.mu2,
-                w.mt2,
-                beta,
-                (1.0 - beta) / c,
-                seed,
-                max_shrink,
-                moves,
-            )
-            acc_t += st
-            acc_arc += sa
-            shrinks += ns
-            caps += nc
-            rounds += nr
-            n_moved += X.shape[0]
-        sweeps.append(sweep + 1 if max_moves > 0 else 0)
-        # recompute exactly: the in-place trigonometric updates accumulate rounding
-        return np.ascontiguousarray(X @ w.H)
-
-    HX = move(X, beta)
-    converged = True
-    while beta < 1.0:
-        if steps >= max_levels:
-            converged = False
-            diag["stop"] = f"level cap {max_levels} reached at beta={beta:.3g}"
-            break
-        u = w.log_ratio(X, HX, c)
-        delta = _next_delta(u, 1.0 - beta, ess_target)
-        if delta <= 0.0:
-            converged = False
-            diag["stop"] = f"tempering step underflowed at beta={beta:.3g}"
-            break
-        logw = delta * u
-        log_p += _log_mean_exp(logw)
-        wn = np.exp(logw - np.max(logw))
-        chi2 += float(np.mean(wn * wn) / np.mean(wn) ** 2 - 1.0)
-        beta = 1.0 if delta >= 1.0 - beta else beta + delta
-        idx = _systematic_resample(logw, rng)
-        unique.append(np.unique(idx).size / n)
-        X = np.ascontiguousarray(X[idx])
-        HX = move(X, beta)
-        steps += 1
-        diag["betas"].append(beta)
-    outside = int(np.sum(np.any(X @ w.Bt + w.b0 < -1e-9, axis=1)))
-    diag.update(
-        predicted_sd=math.sqrt(chi2 / n) if n_in > 0 else math.inf,
-        mean_abs_angle=acc_t / max(n_moved, 1),
-        mean_arc=acc_arc / max(n_moved, 1),
-        mean_shrinks=shrinks / max(n_moved, 1),
-        capped_moves=caps,
-        rounding_skips=rounds,
-        min_unique_fraction=min(unique) if unique else 1.0,
-        sweeps_per_step=sweeps,
-        final_outside=outside,
-    )
-    return log_p, steps, converged, diag, X
-
-
 # ------------------------------------------------------------------------- public
 
 
@@ -321,8 +159,10 @@ def log_cone_probability(
     ep_max_iter=200,
     ep_damping=0.5,
     radial=True,
-    max_moves=50,
+    max_moves=100,
     decorrelation=0.1,
+    pilot=True,
+    pilot_fraction=0.5,
 ) -> RareEventResult:
     """log Prob(A z >= 0) for z ~ N(0, I_k), A (m, k) with unit-norm rows.
 
@@ -335,7 +175,10 @@ def log_cone_probability(
     resampling is <= decorrelation), ess_target (conditional ESS fraction that sets the
     step size), c_start and min_fraction (start Gaussian N(mu, c Sigma) with at least
     that fraction inside), radial (scale moves on/off, for tests), max_shrink,
-    ep_max_iter, ep_damping.
+    ep_max_iter, ep_damping; pilot (default True: a pilot run of pilot_fraction *
+    n_particles particles, at least 100, fixes the schedule of the runs, which makes
+    each run unbiased in P; False: every run adapts its own schedule, biased by O(1/N)
+    in log P, for comparison only).
     """
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -348,6 +191,8 @@ def log_cone_probability(
         raise ValueError(f"max_moves must be a positive integer, got {max_moves}")
     if not (-1.0 <= decorrelation < 1.0):
         raise ValueError(f"decorrelation must be in [-1, 1), got {decorrelation}")
+    if not (0.0 < pilot_fraction <= 1.0):
+        raise ValueError(f"pilot_fraction must be in (0, 1], got {pilot_fraction}")
     rng = np.random.default_rng(rng)
     m, k = A.shape
     if max_levels is None:
@@ -393,12 +238,12 @@ def log_cone_probability(
     n_levels = np.zeros(n_runs, dtype=int)
     conv = np.zeros(n_runs, dtype=bool)
     runs = []
-    for r, child in enumerate(rng.spawn(n_runs)):
-        tr = time.perf_counter()
-        lp, steps, ok, d, _ = _smc_run(
+
+    def one_run(child, schedule):
+        return smc_run(
             w,
             child,
-            n,
+            n if schedule is not None or not pilot else pilot_n,
             int(n_moves),
             ess_target,
             int(max_levels),
@@ -408,22 +253,49 @@ def log_cone_probability(
             1 | (6 if radial else 0),
             max(int(max_moves), int(n_moves)),
             decorrelation,
+            schedule,
         )
+
+    pilot_n = min(n, max(100, int(round(pilot_fraction * n))))
+    children = rng.spawn(n_runs + (1 if pilot else 0))
+    schedule = None
+    if pilot:
+        tr = time.perf_counter()
+        _, _, ok, d, _ = one_run(children.pop(0), None)
+        schedule = {"c": d["c"], "betas": d["betas"], "sweeps": d["sweeps_per_step"]}
+        diagnostics["pilot"] = {
+            "n_particles": pilot_n,
+            "converged": ok,
+            "levels": len(d["betas"]) - 1,
+            "sweeps": int(sum(d["sweeps_per_step"])),
+            "seconds": time.perf_counter() - tr,
+        }
+        if not ok:
+            schedule = None  # the runs adapt on their own and report their own cap
+    for r, child in enumerate(children):
+        tr = time.perf_counter()
+        lp, steps, ok, d, _ = one_run(child, schedule)
         d["seconds"] = time.perf_counter() - tr
         run_log_p[r], n_levels[r], conv[r] = lp, steps, ok
         runs.append(d)
     diagnostics["runs"] = runs
 
-    log_p = _log_mean_exp(run_log_p)
+    log_mean = log_mean_exp(run_log_p)
     # the spread of a few runs can be small by chance: the error bar is never below what
     # the weights alone imply (perfect mixing), sqrt(sum chi^2 / N) per run
     pred = math.sqrt(np.mean([d["predicted_sd"] ** 2 for d in runs]) / n_runs)
-    if np.isfinite(log_p):
-        rel = np.exp(run_log_p - log_p)
+    log_p = log_mean
+    if np.isfinite(log_mean):
+        rel = np.exp(run_log_p - log_mean)
         spread = float(np.std(rel, ddof=1) / math.sqrt(n_runs))
         stderr = max(spread, pred)
+        # E[log mean of R unbiased runs] = log P - var / 2R + O(R^-2); spread^2 estimates
+        # var / R: adding half of it makes log_p unbiased in log P to that order
+        log_p = log_mean + 0.5 * spread**2
     else:
         spread = stderr = math.inf
+    diagnostics["log_mean_p"] = float(log_mean)
+    diagnostics["log_correction"] = float(log_p - log_mean) if np.isfinite(log_mean) else 0.0
     diagnostics["stderr_spread"] = spread
     diagnostics["stderr_weights"] = pred
     diagnostics["std_run_log_p"] = float(np.std(run_log_p, ddof=1))

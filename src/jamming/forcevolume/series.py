@@ -1,8 +1,12 @@
 """The force volume of every ladder step of a rigidity series, and its file.
 
-``forcevolume_series`` applies ``jamming.forcevolume.force_volume`` to each step with
-0 <= Delta Z <= ``max_delta_z`` and writes the ``forcevolume_series`` CSV (docs/contracts.md);
-``load_forcevolume`` reads it back. Finished steps are saved at once in the one step store
+``forcevolume_series`` applies ``jamming.forcevolume.force_volume`` to the steps that
+``select_steps`` picks: every step with 0 <= Delta Z <= ``max_delta_z``, or, with a cap
+``max_per_delta_z`` = c > 0, at most c steps of each Delta Z, spread evenly over the
+ladder (evenly in ln P). The figures need the distribution of V_f at each Delta Z over
+series, not every rung of one series (docs/stages/forcevolume.md). It writes the
+``forcevolume_series`` CSV (docs/contracts.md), one row per selected step (steps left out
+by the cap are not rows: they are not failures); ``load_forcevolume`` reads it back. Finished steps are saved at once in the one step store
 of the package (``jamming.io.store.StepStore``), so a killed job resumes where it stopped;
 a rerun with other settings, or on another input file, is refused with the keys that
 differ (``resume=False``, ``--no-resume``, starts afresh). Every step draws from its own
@@ -63,9 +67,17 @@ class SeriesSettings:
     n_runs: int
     n_particles: int
     exact_time_budget: float
+    max_per_delta_z: int  # 0 (or None): every step in range
     seed: int
 
     def __post_init__(self):
+        if self.max_per_delta_z is None:
+            object.__setattr__(self, "max_per_delta_z", 0)
+        if int(self.max_per_delta_z) != self.max_per_delta_z or self.max_per_delta_z < 0:
+            raise ValueError(
+                f"max_per_delta_z must be an integer >= 0 (0: every step), got"
+                f" {self.max_per_delta_z!r}"
+            )
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         for name in ("max_delta_z", "exact_max_delta_z"):
@@ -86,6 +98,7 @@ class SeriesSettings:
             ("n_particles", int),
             ("exact_time_budget", float),
             ("seed", int),
+            ("max_per_delta_z", int),
         ):
             object.__setattr__(self, name, kind(getattr(self, name)))
 
@@ -120,6 +133,40 @@ class SeriesSettings:
         if self.method == "auto":
             opts["auto_exact_max_dim"] = int(self.exact_max_delta_z) + 1
         return opts
+
+
+def select_steps(delta_z, P, max_delta_z: int, max_per_delta_z: int = 0) -> np.ndarray:
+    """Boolean mask of the steps whose force volume a series computes.
+
+    A step is in range when 0 <= Delta Z <= ``max_delta_z``. With ``max_per_delta_z`` =
+    c > 0, of the n steps in range with one Delta Z (sorted by P) those at ranks
+    floor((i + 1/2) n / c), i = 0 .. c - 1, are kept when n > c: the middles of c equal
+    blocks, evenly spread in ln P along a logarithmic ladder (c = 1: the middle step).
+    The choice depends on the table of steps alone, so a resumed or repeated run picks
+    the same steps.
+    """
+    delta_z = np.asarray(delta_z)
+    P = np.asarray(P, dtype=float)
+    if delta_z.shape != P.shape or delta_z.ndim != 1:
+        raise ValueError(
+            f"delta_z and P must be 1-D of one length, got {delta_z.shape} and {P.shape}"
+        )
+    if int(max_per_delta_z) != max_per_delta_z or max_per_delta_z < 0:
+        raise ValueError(f"max_per_delta_z must be an integer >= 0, got {max_per_delta_z!r}")
+    keep = (delta_z >= 0) & (delta_z <= max_delta_z)
+    cap = int(max_per_delta_z)
+    if cap == 0:
+        return keep
+    for value in np.unique(delta_z[keep]):
+        where = np.flatnonzero(keep & (delta_z == value))
+        n = where.size
+        if n <= cap:
+            continue
+        ranked = where[np.argsort(P[where], kind="stable")]
+        chosen = ranked[((np.arange(cap) + 0.5) * n / cap).astype(int)]
+        keep[where] = False
+        keep[chosen] = True
+    return keep
 
 
 def step_rng(seed: int, k: int) -> np.random.Generator:
@@ -200,7 +247,8 @@ def forcevolume_series(
     resume: bool = True,
     log=None,
 ) -> ForceVolumeSeries:
-    """V_f of every step with 0 <= Delta Z <= settings.max_delta_z; writes the CSV.
+    """V_f of the steps ``select_steps`` picks (settings.max_delta_z, max_per_delta_z);
+    writes the CSV with one row per picked step.
 
     ``steps`` yields (k, P, delta_z, flag, get_F) with ``get_F()`` returning the SSS basis
     or None (``rigidity_steps`` adapts a rigidity series). ``attrs`` holds d, N and seed of
@@ -223,8 +271,21 @@ def forcevolume_series(
     rows = []
     with StepStore(out_path, KIND, store_settings, record, resume=resume) as store:
         done = store.load()
-        for k, P, delta_z, flag, get_F in steps:
-            if int(delta_z) > settings.max_delta_z or int(delta_z) < 0:
+        steps = list(steps)
+        chosen = select_steps(
+            np.array([int(s[2]) for s in steps], dtype=int),
+            np.array([float(s[1]) for s in steps]),
+            settings.max_delta_z,
+            settings.max_per_delta_z,
+        )
+        n_range = sum(0 <= int(s[2]) <= settings.max_delta_z for s in steps)
+        if log is not None and settings.max_per_delta_z:
+            log(
+                f"{int(chosen.sum())} of the {n_range} steps with Delta Z <="
+                f" {settings.max_delta_z} (at most {settings.max_per_delta_z} per Delta Z)"
+            )
+        for (k, P, delta_z, flag, get_F), take in zip(steps, chosen):
+            if not take:
                 continue
             if int(k) in done:
                 rows.append(done[int(k)])

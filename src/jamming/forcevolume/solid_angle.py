@@ -44,6 +44,10 @@ from jamming.forcevolume.result import (
 )
 
 METHODS = ("auto", "exact", "montecarlo", "rare_event")
+# Rows of an orthonormal SSS basis at or below this are rounding noise (force_volume).
+ZERO_ROW_TOL = 1e-12
+# Largest k at which the rare-event route first reduces the rows by LPs (see solid_angle).
+REDUCE_MAX_DIM = 12
 
 _EXACT_DEFAULTS = {
     "max_dim": 10,
@@ -131,7 +135,13 @@ def solid_angle(
       rare_event: n_particles, n_runs, and any keyword of
         ``jamming.forcevolume.rare_event.log_cone_probability``;
       auto: auto_exact_max_dim (default 7: exact triangulation up to k = 7);
-      reduce (default True): reduce to irredundant rows before montecarlo/rare_event.
+      reduce (default True): reduce to irredundant rows before montecarlo/rare_event
+        (rare_event and auto only while k <= reduce_max_dim, default 12, or m <= 4 k:
+        beyond, the LPs cost more than the estimator saves, and it runs on every
+        unique row);
+      zero_tol (default 0): rows whose largest absolute entry is <= zero_tol are dropped
+        as zero. Rows are never compared with each other: scaling a row does not change
+        the cone, so a row of 1e-13 next to rows of 1 is a constraint like any other.
 
     Raises ValueError for bad input, ExactRefused when the exact method is over budget
     or Qhull fails, InsufficientHits when Monte Carlo saw too few hits.
@@ -145,11 +155,13 @@ def solid_angle(
     min_hits = int(options.pop("min_hits", 20))
     auto_exact_max_dim = int(options.pop("auto_exact_max_dim", 7))
     do_reduce = bool(options.pop("reduce", True))
+    reduce_max_dim = int(options.pop("reduce_max_dim", REDUCE_MAX_DIM))
+    zero_tol = float(options.pop("zero_tol", 0.0))
     rare_opts = options  # whatever is left goes to the rare-event sampler
     if method != "rare_event" and method != "auto" and rare_opts:
         raise ValueError(f"unknown options for method={method!r}: {sorted(rare_opts)}")
 
-    cone = prepare_cone(C)
+    cone = prepare_cone(C, zero_tol=zero_tol)
     k = cone.k
     diag: dict[str, Any] = {
         "k": k,
@@ -190,7 +202,22 @@ def solid_angle(
             {**diag, "route": "empty", "empty_interior": True},
         )
 
-    red = reduce_cone(cone, reduce=do_reduce or method in ("exact", "auto"))
+    # The LP reduction costs ~ m k^2 per candidate row and the rare-event estimator only
+    # ~ m k per sweep: above reduce_max_dim the reduction costs more than it saves
+    # (5 s to save 1.3 s at Delta Z = 32, N = 256; minutes to save half of a minute at
+    # Delta Z = 100, N = 1024), so the estimator runs on every (unique) row there.
+    # With few rows per dimension (closed-form test cones, m <= 4 k) the LPs are cheap and
+    # the reduced cone is often simplicial (Botev), so those are reduced at any k.
+    small = cone.rank <= reduce_max_dim or cone.rows.shape[0] <= 4 * cone.rank
+    if method == "exact":
+        reduce_rows = True
+    elif method == "auto":
+        reduce_rows = small or cone.rank <= auto_exact_max_dim
+    elif method == "rare_event":
+        reduce_rows = do_reduce and small
+    else:
+        reduce_rows = do_reduce
+    red = reduce_cone(cone, reduce=reduce_rows)
     if red is None:
         return make_result(
             -np.inf,
@@ -202,11 +229,11 @@ def solid_angle(
             {**diag, "route": "empty", "empty_interior": True},
         )
     diag.update(red.diagnostics)
-    diag["simplicial"] = red.rows.shape[0] == cone.rank
+    diag["simplicial"] = red.rows.shape[0] == cone.rank if reduce_rows else None
 
     chosen = method
     if method == "auto":
-        cheap = cone.rank <= 3 or red.rows.shape[0] == cone.rank or cone.rank <= auto_exact_max_dim
+        cheap = cone.rank <= 3 or bool(diag["simplicial"]) or cone.rank <= auto_exact_max_dim
         chosen = "exact" if cheap else "rare_event"
         if chosen == "exact":
             try:
@@ -239,6 +266,10 @@ def force_volume(
 
     V_f changes under a non-orthogonal change of basis, so F must be orthonormal: if
     ``|F^T F - I| > orthonormal_tol`` it is orthonormalised (QR) with a warning.
+    An orthonormal basis has a scale (its columns have unit norm), so here a row whose
+    largest entry is at rounding level (``zero_tol``, default ``ZERO_ROW_TOL`` = 1e-12)
+    is a contact that carries no force in any state of self stress: it constrains
+    nothing and is dropped (normalising rounding noise would add a random wall).
     Raises ValueError when F is not a full-column-rank (n, k) array.
     """
     F = np.asarray(F, dtype=float)
@@ -260,6 +291,7 @@ def force_volume(
             stacklevel=2,
         )
         F = q
+    options.setdefault("zero_tol", ZERO_ROW_TOL)
     res = solid_angle(F, method=method, rng=rng, **options)
     res.diagnostics["orthonormal_error"] = gram_err
     return res

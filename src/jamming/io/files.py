@@ -7,7 +7,11 @@ UTC creation time) and is written atomically (temporary file in the same folder,
 
 HDF5 files carry provenance as root attributes and a ``jamming_kind`` attribute naming
 what the file holds; CSV files carry it as ``# key: value`` header lines. Readers check
-the kind, so a foreign or corrupt file stops with a message that names it.
+the kind, so a foreign or corrupt file stops with a message that names it, and that the
+file is complete: a CSV records its number of data rows (``# rows: N``, the last header
+line) and ends with a newline, HDF5 refuses a file shorter than its superblock says, a
+JSON document must parse. A file whose d, N or seed contradict the workflow path it was
+found at is refused too (:mod:`jamming.io.layout`).
 
 This module must not contain science: it knows nothing about packings or forces.
 """
@@ -22,9 +26,10 @@ import io as _io
 import json
 import os
 import platform
+import re
 import subprocess
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +42,23 @@ PROVENANCE_PREFIX = "provenance_"
 
 class FileFormatError(ValueError):
     """A file is missing, corrupt, or not the kind of jamming file the caller expected."""
+
+
+class LayoutError(FileFormatError):
+    """A file's d, N or seed disagree with the workflow path it was found at."""
+
+
+#: The header line of a CSV that records its number of data rows (written last).
+ROWS_KEY = "rows"
+
+
+def check_layout(path: str | os.PathLike, attrs: Mapping[str, Any]) -> None:
+    """Raise :class:`LayoutError` when ``attrs`` contradict the workflow path ``path``."""
+    from jamming.io.layout import layout_mismatch
+
+    message = layout_mismatch(path, attrs)
+    if message:
+        raise LayoutError(message)
 
 
 def canonical_json(obj: Any) -> str:
@@ -136,14 +158,46 @@ def provenance(
     return record
 
 
+#: What :func:`tempfile.mkstemp` puts between the prefix and the suffix.
+_TEMP_RANDOM = r"[a-z0-9_]{8}"
+
+
+def stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """The hidden temporaries ``.NAME.XXXXXXXX.ext`` that atomic writes of ``path`` left behind.
+
+    Only names :func:`atomic_path` makes for exactly this output match (not those of a
+    sibling output whose name starts alike).
+    """
+    path = Path(path)
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.{_TEMP_RANDOM}\.[A-Za-z0-9]+")
+    if not path.parent.is_dir():
+        return []
+    return sorted(p for p in path.parent.iterdir() if pattern.fullmatch(p.name) and p.is_file())
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Remove what :func:`stale_temporaries` finds; returns the removed paths."""
+    removed = []
+    for tmp in stale_temporaries(path):
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+            removed.append(tmp)
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it onto ``path``.
 
-    On an exception the temporary file is removed and ``path`` is left as it was.
+    On an exception the temporary file is removed and ``path`` is left as it was. A
+    ``kill -9`` cannot run that clean-up, so the temporaries an earlier, killed write of
+    the same ``path`` left behind are removed first: an output has one writer at a time
+    (Snakemake runs one job per output; the per-series stages also hold the step store's
+    lock), so a temporary of ``path`` that exists now is a leftover.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or ".tmp")
     os.close(fd)
     tmp_path = Path(tmp)
@@ -189,21 +243,31 @@ def open_hdf5(path: str | os.PathLike, kind: str, mode: str = "r"):
     if not path.exists():
         raise FileFormatError(f"{path}: no such file (expected a jamming '{kind}' file)")
     try:
+        # A truncated file is refused here: HDF5 compares the size with its superblock.
         f = h5py.File(path, mode)
     except OSError as exc:
         raise FileFormatError(
-            f"{path}: not a readable HDF5 file ({exc}); expected a jamming '{kind}' file"
+            f"{path}: not a readable HDF5 file ({_one_line(exc)}); expected a jamming"
+            f" '{kind}' file (a truncated or foreign file?)"
         ) from None
-    found = f.attrs.get("jamming_kind")
-    if isinstance(found, bytes):
-        found = found.decode()
-    if found != kind:
+    try:
+        found = f.attrs.get("jamming_kind")
+        if isinstance(found, bytes):
+            found = found.decode()
+        if found != kind:
+            raise FileFormatError(
+                f"{path}: holds jamming_kind={found!r}, expected {kind!r}"
+                " (a foreign file, or the output of another stage)"
+            )
+        check_layout(path, f.attrs)
+    except BaseException:
         f.close()
-        raise FileFormatError(
-            f"{path}: holds jamming_kind={found!r}, expected {kind!r}"
-            " (a foreign file, or the output of another stage)"
-        )
+        raise
     return f
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def read_hdf5_provenance(h5obj) -> dict[str, str]:
@@ -224,39 +288,108 @@ def write_csv(
     record: Mapping[str, str],
     float_format: str = "%.17g",
 ) -> Path:
-    """Write a pandas DataFrame atomically with provenance as ``# key: value`` lines."""
+    """Write a pandas DataFrame atomically with provenance as ``# key: value`` lines.
+
+    The last header line is ``# rows: <number of data rows>``, so that a reader can tell
+    a complete file from a cut one (:func:`read_csv`).
+    """
+    if ROWS_KEY in record or "jamming_kind" in record:
+        raise ValueError(f"header keys {ROWS_KEY!r} and 'jamming_kind' are written by write_csv")
     buf = _io.StringIO()
     buf.write(f"# jamming_kind: {kind}\n")
     for key, value in record.items():
-        buf.write(f"# {key}: {value}\n")
-    frame.to_csv(buf, index=False, float_format=float_format, lineterminator="\n")
+        # a line break would end the header line and start a (corrupt) data row
+        text = " ".join(str(value).splitlines())
+        buf.write(f"# {key}: {text}\n")
+    buf.write(f"# {ROWS_KEY}: {len(frame)}\n")
+    if len(frame.columns):
+        frame.to_csv(buf, index=False, float_format=float_format, lineterminator="\n")
     with atomic_path(path, suffix=".csv") as tmp:
         tmp.write_text(buf.getvalue())
     return Path(path)
 
 
-def read_csv(path: str | os.PathLike, kind: str):
-    """Read a CSV written by :func:`write_csv`; returns (DataFrame, provenance dict)."""
+def read_csv(path: str | os.PathLike, kind: str, numeric: Iterable[str] = ()):
+    """Read a CSV written by :func:`write_csv`; returns (DataFrame, provenance dict).
+
+    Refused with :class:`FileFormatError` naming the file: a missing, unreadable or
+    foreign file, one without its ``# rows:`` line (an older version, or a cut header),
+    one whose last line is cut (no final newline) or whose number of data rows differs
+    from its header, one whose d, N or seed contradict its workflow path, and one whose
+    columns ``numeric`` hold something other than numbers (empty cells are NaN).
+    """
     import pandas as pd
 
     path = Path(path)
     if not path.exists():
         raise FileFormatError(f"{path}: no such file (expected a jamming '{kind}' CSV)")
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise FileFormatError(
+            f"{path}: not a text file (expected a jamming '{kind}' CSV)"
+        ) from None
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({_one_line(exc)})") from None
     record: dict[str, str] = {}
     found = None
-    with path.open() as fh:
-        for line in fh:
-            if not line.startswith("#"):
-                break
-            key, _, value = line[1:].strip().partition(":")
-            value = value.strip()
-            if key == "jamming_kind":
-                found = value
-            else:
-                record[key] = value
+    n_header = 0
+    lines = text.split("\n")
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        n_header += 1
+        key, _, value = line[1:].strip().partition(":")
+        value = value.strip()
+        if key == "jamming_kind":
+            found = value
+        else:
+            record[key] = value
     if found != kind:
         raise FileFormatError(f"{path}: holds jamming_kind={found!r}, expected {kind!r}")
-    return pd.read_csv(path, comment="#"), record
+    rows = record.pop(ROWS_KEY, None)
+    if rows is None or not rows.isdigit():
+        raise FileFormatError(
+            f"{path}: no '# {ROWS_KEY}: N' header line (written by an older version of"
+            " jamming, or the file was cut in its header); rerun the stage that writes it"
+        )
+    if not text.endswith("\n"):
+        raise FileFormatError(
+            f"{path}: truncated (its last line is cut off); rerun the stage that writes it"
+        )
+    check_layout(path, record)
+    body = "\n".join(lines[n_header:])
+    if body.strip():
+        try:
+            frame = pd.read_csv(_io.StringIO(body))
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+            raise FileFormatError(f"{path}: not a readable table ({_one_line(exc)})") from None
+    else:
+        frame = pd.DataFrame()
+    if len(frame) != int(rows):
+        raise FileFormatError(
+            f"{path}: holds {len(frame)} data rows, but its header says {rows} (the file was"
+            " cut or edited); rerun the stage that writes it"
+        )
+    for column in numeric:
+        if column in frame.columns:
+            frame[column] = _numeric_column(path, frame[column], column)
+    return frame, record
+
+
+def _numeric_column(path: Path, values, column: str):
+    import pandas as pd
+
+    parsed = pd.to_numeric(values, errors="coerce")
+    bad = parsed.isna() & values.notna() & (values.astype(str).str.strip() != "")
+    bad &= ~values.astype(str).str.strip().str.lower().isin(["nan", "inf", "-inf"])
+    if bad.any():
+        row = int(bad.to_numpy().argmax())
+        raise FileFormatError(
+            f"{path}: column {column!r} holds {values.iloc[row]!r} in data row {row + 1},"
+            " expected a number"
+        )
+    return parsed.astype(float)
 
 
 def write_json(
@@ -278,16 +411,25 @@ def write_json(
 
 
 def read_json(path: str | os.PathLike, kind: str) -> dict[str, Any]:
-    """Read a JSON document written by :func:`write_json` and check its kind."""
+    """Read a JSON document written by :func:`write_json` and check its kind.
+
+    A missing, cut (unparsable), non-text or foreign document is refused with
+    :class:`FileFormatError` naming it, as is one whose d, N or seed contradict its
+    workflow path.
+    """
     path = Path(path)
     if not path.exists():
         raise FileFormatError(f"{path}: no such file (expected a jamming '{kind}' JSON)")
     try:
         doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"{path}: not valid JSON ({exc})") from None
-    if doc.get("jamming_kind") != kind:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise FileFormatError(
-            f"{path}: holds jamming_kind={doc.get('jamming_kind')!r}, expected {kind!r}"
-        )
+            f"{path}: not valid JSON ({_one_line(exc)}; a truncated file?)"
+        ) from None
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({_one_line(exc)})") from None
+    if not isinstance(doc, dict) or doc.get("jamming_kind") != kind:
+        found = doc.get("jamming_kind") if isinstance(doc, dict) else type(doc).__name__
+        raise FileFormatError(f"{path}: holds jamming_kind={found!r}, expected {kind!r}")
+    check_layout(path, doc)
     return doc

@@ -35,7 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from jamming.io.files import FileFormatError, canonical_json, hdf5_atomic, open_hdf5
+from jamming.io.files import (
+    FileFormatError,
+    canonical_json,
+    hdf5_atomic,
+    open_hdf5,
+    remove_stale_temporaries,
+)
 
 SETTINGS_FILE = "settings.json"
 LOCK_FILE = ".lock"
@@ -57,18 +63,6 @@ def partial_dir(out: str | os.PathLike) -> Path:
 
 def step_file_name(k: int) -> str:
     return f"k{int(k):+05d}.h5"
-
-
-def remove_stale_temporaries(out: str | os.PathLike) -> list[Path]:
-    """Remove the hidden temporary files that a killed atomic write of ``out`` left behind."""
-    out = Path(out)
-    removed = []
-    if out.parent.is_dir():
-        for path in out.parent.glob(f".{out.name}.*"):
-            if path.is_file():
-                path.unlink(missing_ok=True)
-                removed.append(path)
-    return removed
 
 
 def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:

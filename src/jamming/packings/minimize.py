@@ -27,8 +27,9 @@ from numba import njit
 from jamming.config import default
 from jamming.packings.fire import FireParameters, fire
 from jamming.packings.neighbors import build_pairs
-from jamming.packings.newton import LONG, network_state, newton_polish, separations, wrap_into_box
+from jamming.packings.newton import LONG, network_state, newton_polish, wrap_into_box
 from jamming.packings.potential import harmonic_forces
+from jamming.packings.precise import pair_geometry
 
 __all__ = [
     "MinimizationError",
@@ -85,6 +86,7 @@ class MinimizeResult:
     fire_iterations: int
     newton_iterations: int
     pair_evaluations: int
+    factorizations: int = 0  # Hessian factorisations Newton made
 
 
 @njit(cache=True)
@@ -112,23 +114,23 @@ def residual(positions, diameters, box_length, positions_lo=None) -> float:
     """max |net force on a non-rattler| / mean contact force, in extended precision."""
     hi = np.ascontiguousarray(positions, dtype=np.float64)
     lo = np.zeros_like(hi) if positions_lo is None else np.asarray(positions_lo, dtype=np.float64)
+    lo = np.ascontiguousarray(lo)
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
     pairs = build_pairs(hi, diameters, float(box_length), 0.05 * float(diameters.min()))
     return network_state(hi, lo, diameters, box_length, pairs).residual
 
 
 def contact_forces(positions, diameters, box_length, positions_lo=None):
-    """Contacts (pairs i < j) and their forces f_ij (paper convention), in extended precision."""
+    """Contacts (pairs i < j) and their forces f_ij (paper convention), to float64 relative
+    precision from the double-double positions (:mod:`jamming.packings.precise`)."""
     hi = np.ascontiguousarray(positions, dtype=np.float64)
     lo = np.zeros_like(hi) if positions_lo is None else np.asarray(positions_lo, dtype=np.float64)
     diameters = np.ascontiguousarray(diameters, dtype=np.float64)
     pairs = build_pairs(hi, diameters, float(box_length), 0.05 * float(diameters.min()))
-    sep = separations(hi, lo, box_length, pairs)
-    r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-    s = LONG(0.5) * (diameters[pairs[:, 0]].astype(LONG) + diameters[pairs[:, 1]].astype(LONG))
-    touching = r < s
-    f = 2 * (1 - r[touching] / s[touching]) / s[touching]
-    return pairs[touching], f.astype(np.float64)
+    overlap, _, _ = pair_geometry(hi, np.ascontiguousarray(lo), diameters, float(box_length), pairs)
+    touching = overlap > 0
+    s = 0.5 * (diameters[pairs[touching, 0]] + diameters[pairs[touching, 1]])
+    return pairs[touching], 2 * overlap[touching] / s
 
 
 def minimize(
@@ -138,11 +140,14 @@ def minimize(
     options: MinimizeOptions | None = None,
     positions_lo=None,
     previous_diameters=None,
+    preconditioner=None,
 ) -> MinimizeResult:
     """Minimise the energy at fixed diameters and box; raises MinimizationError on failure.
 
     ``previous_diameters``: the diameters at which ``positions`` was a minimum; Newton's
     first network then keeps the contacts that the change of diameters is opening.
+    ``preconditioner``: a :class:`jamming.packings.newton.Factor` of a nearby packing;
+    Newton then solves by preconditioned CG instead of factorising (where that works).
     An unjammed result (energy reaches zero) is returned with ``jammed=False``.
     """
     options = MinimizeOptions() if options is None else options
@@ -156,6 +161,13 @@ def minimize(
         margin = max(0.0, float(np.max(np.asarray(previous_diameters) / diameters)) - 1.0)
     fire_iterations = newton_iterations = pair_evals = 0
     best_residual = np.inf
+    # with a preconditioner (a ladder's continuation), every factorisation serves the
+    # solves after it as one too; without (the secant protocol), Newton as it was
+    workspace = {
+        "factorizations": 0,
+        "preconditioner": preconditioner,
+        "recycle": preconditioner is not None,
+    }
 
     def finish(hi, lo, state, jammed):
         hi, lo = wrap_into_box(hi, lo, box_length)
@@ -170,9 +182,11 @@ def minimize(
             fire_iterations,
             newton_iterations,
             pair_evals,
+            workspace["factorizations"],
         )
 
     def polish(hi, lo, iterations, margin):
+        workspace.pop("factor", None)  # a factor of another start is no Jacobian here
         return newton_polish(
             hi,
             lo,
@@ -183,6 +197,7 @@ def minimize(
             options.max_contact_changes,
             options.skin / 6,
             margin,
+            workspace,
         )
 
     forces = np.empty_like(hi)

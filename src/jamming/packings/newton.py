@@ -8,9 +8,12 @@ after every step, and stops when
 
 Why extended precision: near jamming forces are ~P while float64 positions are only
 resolved to ~eps * L, so in float64 the residual cannot go below ~1e-15 L / P (1e-9 at
-P = 1e-6). Positions are therefore double-double pairs (hi, lo) of float64, forces are
-evaluated in numpy ``longdouble`` (x86: 64-bit mantissa) from separations formed
-exactly; the linear solves stay in float64 (iterative refinement).
+P = 1e-6). Positions are therefore double-double pairs (hi, lo) of float64 and the
+overlaps are formed in double-double arithmetic (:mod:`jamming.packings.precise`), so
+forces have float64 relative precision at any P; the linear solves stay in float64
+(iterative refinement). One factorisation (:class:`Factor`) serves several steps while
+the dofs stay the same and the steps contract fast (chord Newton), also across calls
+through ``workspace``; its pivots say whether the packing is a minimum.
 
 This module must not run FIRE, change the density or decide what to do when the
 polish fails (:mod:`jamming.packings.minimize` does).
@@ -27,6 +30,7 @@ import scipy.sparse.linalg as spla
 from jamming.packings.contacts import stable_mask
 from jamming.packings.neighbors import build_pairs, two_largest_displacements_sq
 from jamming.packings.potential import hessian_blocks
+from jamming.packings.precise import accumulate_forces, pair_geometry
 from jamming.packings.space import nearest_image
 
 LONG = np.longdouble
@@ -35,20 +39,24 @@ __all__ = [
     "CG_RTOL",
     "LONG",
     "LU_MAX_DOFS",
+    "Factor",
     "NetworkState",
     "dd_add",
+    "network_dofs",
+    "network_hessian",
     "network_state",
     "newton_polish",
+    "preconditioned_solve",
     "separations",
     "wrap_into_box",
 ]
 
 
-# --- extended-precision forces on a fixed candidate pair list ---------------------------
+# --- double-double helpers -------------------------------------------------------------
 #
-# Positions are double-double pairs (hi, lo) of float64. Separations are formed exactly
-# (TwoSum) before rounding to longdouble, so their error is ~1e-19 of a diameter however
-# wide the box is; forces, overlaps and residuals are then evaluated in longdouble.
+# Positions are double-double pairs (hi, lo) of float64. ``separations`` rounds exact
+# (TwoSum) separations to longdouble: the reference the precise kernels are tested
+# against, and what ``PackingSeries.packing_extended`` users get.
 
 
 def _two_diff(a, b):
@@ -77,7 +85,7 @@ def separations(hi, lo, box_length, pairs) -> np.ndarray:
 
 @dataclass
 class NetworkState:
-    forces: np.ndarray  # (N, d) longdouble, from the pairs in ``pairs``
+    forces: np.ndarray  # (N, d) float64, from the pairs in ``pairs``
     pairs: np.ndarray  # the network the forces come from
     mask: np.ndarray  # that network as a mask over the candidate pairs
     contacts: np.ndarray  # the pairs that actually overlap (r < s)
@@ -88,25 +96,25 @@ class NetworkState:
     energy: float
     virial: float
     tension_max: float = 0.0  # largest |f|/r in the network
+    overlap: np.ndarray | None = None  # 1 - r/s of every candidate pair
+    distance: np.ndarray | None = None  # r of every candidate pair
+    normal: np.ndarray | None = None  # unit normals i -> j of every candidate pair
 
 
 def network_state(hi, lo, diameters, box_length, candidates, active=None) -> NetworkState:
-    """Forces from the ``active`` pairs (stretched ones pull; default: overlapping ones)."""
+    """Forces from the ``active`` pairs (stretched ones pull; default: overlapping ones).
+
+    Overlaps to float64 relative precision from the double-double positions
+    (:mod:`jamming.packings.precise`), so the residual is resolved at any P.
+    """
     n, d = hi.shape
-    sep = separations(hi, lo, box_length, candidates)
-    r = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-    s = LONG(0.5) * (
-        diameters[candidates[:, 0]].astype(LONG) + diameters[candidates[:, 1]].astype(LONG)
-    )
-    touching = r < s
-    use = touching if active is None else active
-    overlap = 1 - r[use] / s[use]
-    f = 2 * overlap / s[use]
-    forces = np.zeros((n, d), dtype=LONG)
-    fv = (f / r[use])[:, None] * sep[use]
+    overlap, r, normal = pair_geometry(hi, lo, diameters, float(box_length), candidates)
+    s = 0.5 * (diameters[candidates[:, 0]] + diameters[candidates[:, 1]])
+    touching = overlap > 0
+    use = touching if active is None else np.asarray(active, dtype=bool)
+    f = 2 * overlap[use] / s[use]
+    forces = accumulate_forces(n, candidates, use, f, normal)
     network = candidates[use]
-    np.add.at(forces, network[:, 1], fv)
-    np.add.at(forces, network[:, 0], -fv)
     contacts = candidates[touching]
     # Stability and residual refer to the network the forces come from (for the true
     # state, active=None, that is the set of overlapping pairs).
@@ -117,7 +125,6 @@ def network_state(hi, lo, diameters, box_length, candidates, active=None) -> Net
         residual = float(net.max()) / float(np.mean(np.abs(f[among])))
     else:
         residual = np.inf
-    norm = float(np.sqrt(np.sum(forces * forces)))
     return NetworkState(
         forces,
         network,
@@ -126,20 +133,36 @@ def network_state(hi, lo, diameters, box_length, candidates, active=None) -> Net
         stable,
         network[among].tobytes(),
         residual,
-        norm,
-        float(np.sum(overlap * overlap)),
+        float(np.sqrt(np.sum(forces * forces))),
+        float(np.sum(overlap[use] ** 2)),
         float(np.sum(f * r[use])),
         float(np.max(np.abs(f) / r[use])) if len(f) else 0.0,
+        overlap,
+        r,
+        normal,
     )
 
 
 # --- Newton on the contact network ------------------------------------------------------
 
 
-def _factor(hi, diameters, box_length, state: NetworkState):
-    """Sparse LU of the Hessian of the network of ``state``, one stable particle pinned."""
-    n, d = hi.shape
+def network_dofs(state: NetworkState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dofs, particles, stable) of the Newton system of ``state``'s network: every
+    particle in the network except one pinned stable particle (the d translations)."""
+    n, d = state.forces.shape
     stable = stable_mask(n, d, state.pairs)
+    in_network = np.zeros(n, dtype=bool)
+    in_network[state.pairs.ravel()] = True
+    if stable.any():
+        in_network[int(np.flatnonzero(stable)[0])] = False
+    particles = np.flatnonzero(in_network)
+    return (particles[:, None] * d + np.arange(d)[None, :]).ravel(), particles, stable
+
+
+def network_hessian(hi, diameters, box_length, state: NetworkState):
+    """The Newton matrix of ``state``'s network on :func:`network_dofs` (CSC), and dofs."""
+    n, d = hi.shape
+    dofs, particles, stable = network_dofs(state)
     # Pairs that involve a rattler get only their positive part k n n^T (Gauss-Newton):
     # with its negative stress term a rattler's block is indefinite, and Newton would
     # push it sideways instead of out of the contact.
@@ -150,24 +173,40 @@ def _factor(hi, diameters, box_length, state: NetworkState):
         (np.concatenate([vals, v2]), (np.concatenate([rows, r2]), np.concatenate([cols, c2]))),
         shape=(n * d, n * d),
     )
-    in_network = np.zeros(n, dtype=bool)
-    in_network[state.pairs.ravel()] = True
-    pinned = int(np.flatnonzero(stable)[0])
-    in_network[pinned] = False
-    particles = np.flatnonzero(in_network)
-    dofs = (particles[:, None] * d + np.arange(d)[None, :]).ravel()
     a = hess[dofs][:, dofs].tocsc()
     # A rattler touching one particle has no stiffness sideways: a small spring there.
     rattler = np.repeat(~stable[particles], d)
     if rattler.any():
         mu = 1e-6 * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
-    if len(dofs) > LU_MAX_DOFS:
-        return _BlockJacobiCG(a, d), dofs
-    lu = spla.splu(
-        a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)
-    )
-    return lu, dofs
+    return a, dofs
+
+
+class Factor:
+    """A factorised Newton matrix: ``solve(rhs (N, d)) -> (N, d)`` on its dofs (zero
+    elsewhere), ``dofs``, ``key`` (the network it was built on) and ``negative``, the
+    number of negative eigenvalues of the stable network's matrix (Sylvester: the signs
+    of the pivots of a symmetric LU with symmetric permutation; None when unknown, for
+    the iterative solver). A packing is a minimum only where ``negative == 0``."""
+
+    def __init__(self, hi, diameters, box_length, state: NetworkState):
+        a, self.dofs = network_hessian(hi, diameters, box_length, state)
+        self.key = state.pairs.tobytes()
+        self.negative = None
+        if len(self.dofs) > lu_max_dofs(hi.shape[1]):
+            self.solver = _BlockJacobiCG(a, hi.shape[1])
+            return
+        self.solver = spla.splu(
+            a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)
+        )
+        if np.array_equal(self.solver.perm_r, self.solver.perm_c):
+            self.negative = int(np.count_nonzero(self.solver.U.diagonal() <= 0))
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        n, d = rhs.shape
+        out = np.zeros(n * d)
+        out[self.dofs] = self.solver.solve(np.asarray(rhs, dtype=np.float64).reshape(-1)[self.dofs])
+        return out.reshape(n, d)
 
 
 # Above this many degrees of freedom the sparse LU fills in too much (d = 5, N = 4096:
@@ -175,6 +214,12 @@ def _factor(hi, diameters, box_length, state: NetworkState):
 # Newton: each solve to CG_RTOL, the outer iteration corrects the rest).
 LU_MAX_DOFS = 12_000
 CG_RTOL = 1e-6
+
+
+def lu_max_dofs(d: int) -> int:
+    """The LU limit in d dimensions: in d <= 3 the contact graph is sparse enough for 4x
+    as many dofs (N = 1024, d = 3: 1.4e6 nonzeros in L + U, 0.1 s; N = 4096 ~ 6x that)."""
+    return LU_MAX_DOFS * (4 if d <= 3 else 1)
 
 
 class _BlockJacobiCG:
@@ -198,12 +243,56 @@ class _BlockJacobiCG:
         return x
 
 
-def _solve(factor, state: NetworkState, shape) -> np.ndarray:
-    lu, dofs = factor
-    rhs = state.forces.reshape(-1)[dofs].astype(np.float64)
-    dx = np.zeros(shape[0] * shape[1])
-    dx[dofs] = lu.solve(rhs)
-    return dx.reshape(shape)
+# Inexact Newton: each preconditioned solve to PCG_RTOL, the outer iteration does the
+# rest. (A forcing term ~ the residual, Eisenstat-Walker, needed more CG iterations than
+# PCG_MAX_ITERATIONS on the isostatic branch at N = 1024 and so more factorisations.)
+PCG_RTOL = 1e-4
+PCG_MAX_ITERATIONS = 30  # beyond this the preconditioner is too far off: factorise
+
+
+def preconditioned_solve(a, dofs, rhs, preconditioner: Factor, rtol: float = PCG_RTOL):
+    """Solve a y = rhs (on ``dofs``) by conjugate gradients preconditioned with the
+    factorisation of a nearby packing (its dofs mapped onto these; dofs it lacks get
+    the inverse diagonal). Returns (y, iterations, converged); not converged also where
+    a direction of negative curvature turns up (the matrix is not positive)."""
+    n_full = int(max(dofs.max(), preconditioner.dofs.max())) + 1 if len(dofs) else 0
+    where = np.full(n_full, -1)
+    where[dofs] = np.arange(len(dofs))
+    shared = where[preconditioner.dofs]
+    inside = shared >= 0
+    missing = np.ones(len(dofs), dtype=bool)
+    missing[shared[inside]] = False
+    diagonal = a.diagonal()
+
+    def apply(r):
+        full = np.zeros(len(preconditioner.dofs))
+        full[inside] = r[shared[inside]]
+        z = np.zeros_like(r)
+        z[shared[inside]] = preconditioner.solver.solve(full)[inside]
+        z[missing] = r[missing] / diagonal[missing]
+        return z
+
+    y = np.zeros_like(rhs)
+    r = rhs.copy()
+    z = apply(r)
+    p = z.copy()
+    rz = float(r @ z)
+    target = rtol * float(np.linalg.norm(rhs))
+    for it in range(1, PCG_MAX_ITERATIONS + 1):
+        ap = a @ p
+        curvature = float(p @ ap)
+        if not curvature > 0:
+            return y, it, False
+        alpha = rz / curvature
+        y += alpha * p
+        r -= alpha * ap
+        if float(np.linalg.norm(r)) <= target:
+            return y, it, True
+        z = apply(r)
+        rz_new = float(r @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return y, PCG_MAX_ITERATIONS, False
 
 
 def newton_polish(
@@ -216,6 +305,7 @@ def newton_polish(
     max_contact_changes: int,
     skin: float,
     margin: float = 0.0,
+    workspace: dict | None = None,
 ):
     """Active-set Newton on the contact network in extended precision.
 
@@ -223,74 +313,128 @@ def newton_polish(
     the contacts that are about to open still hold the packing together (stretched) for
     the first step, so its Hessian stays positive. After every step the network becomes
     the set of pairs that overlap. Returns (hi, lo, state, iterations, converged).
+
+    ``workspace`` (a dict, optional): its ``"factor"`` (a :class:`Factor` of a nearby
+    packing with the same dofs) is used for the first steps as in chord Newton, and on
+    return holds the last factor used; its ``"preconditioner"`` (a :class:`Factor` of a
+    nearby packing, any dofs) makes the solves preconditioned CG until that fails;
+    ``"factorizations"`` and ``"pcg_iterations"`` count the work, and Newton gives up
+    rather than factorise past ``"max_factorizations"`` (if given). With ``"recycle"``
+    set, each new factorisation becomes the preconditioner of the solves after it.
     """
+    workspace = {} if workspace is None else workspace
+    workspace.setdefault("factorizations", 0)
+    workspace.setdefault("pcg_iterations", 0)
+    preconditioner = workspace.get("preconditioner")
+    pcg_works = True
     hi = np.array(hi, dtype=np.float64, copy=True)
     lo = np.zeros_like(hi) if lo is None else np.array(lo, dtype=np.float64, copy=True)
     skin = skin * float(diameters.min()) + margin * float(diameters.max())
     candidates = build_pairs(hi, diameters, float(box_length), skin)
     reference = hi.copy()
 
-    def evaluate(hi, lo, candidates, active_pairs=None):
-        active = None
-        if active_pairs is not None:
-            sep = separations(hi, lo, box_length, candidates)
-            r = np.sqrt(np.einsum("ij,ij->i", sep, sep)).astype(np.float64)
-            s = 0.5 * (diameters[candidates[:, 0]] + diameters[candidates[:, 1]])
-            active = r < s * (1 + active_pairs)
-        return network_state(hi, lo, diameters, box_length, candidates, active)
-
     true = network_state(hi, lo, diameters, box_length, candidates)
-    network = evaluate(hi, lo, candidates, margin) if margin > 0 else true
+    if margin > 0:  # r < s (1 + margin): 1 - r/s > -margin
+        network = network_state(hi, lo, diameters, box_length, candidates, true.overlap > -margin)
+    else:
+        network = true
     changes = 0
     iterations = 0
-    factor, factor_key, last_ratio = None, None, 1.0
+    factor, last_ratio = workspace.get("factor"), 0.0
     while True:
         if true.residual <= tolerance:
             return hi, lo, true, iterations, True
         if iterations >= max_iterations or not network.stable.any():
             return hi, lo, true, iterations, False
-        # Reuse the last factorisation while the network is the same and the previous
+        # Reuse the last factorisation while the dofs are the same and the previous
         # step converged fast (chord Newton): a solve costs far less than a factorisation.
-        key = network.pairs.tobytes()
-        reused = not (factor is None or factor_key != key or last_ratio > 0.05)
-        if not reused:
+        # Else, with a preconditioner (the factorisation of a nearby packing), solve by
+        # preconditioned CG; factorise only where that does not converge.
+        dofs = network_dofs(network)[0]
+        reused = factor is not None and last_ratio <= 0.05 and np.array_equal(factor.dofs, dofs)
+        dx = None
+        if not reused and preconditioner is not None and pcg_works:
+            a, dofs = network_hessian(hi, diameters, box_length, network)
+            rhs = network.forces.reshape(-1)[dofs].astype(np.float64)
+            y, its, pcg_works = preconditioned_solve(a, dofs, rhs, preconditioner)
+            workspace["pcg_iterations"] += its
+            if pcg_works:
+                dx = np.zeros(hi.size)
+                dx[dofs] = y
+                dx = dx.reshape(hi.shape)
+                reused = True  # an inexact step: the line search may refactorise
+        if dx is None and not reused:
+            if workspace["factorizations"] >= workspace.get("max_factorizations", np.inf):
+                return hi, lo, true, iterations, False
             try:
-                factor = _factor(hi, diameters, box_length, network)
+                factor = Factor(hi, diameters, box_length, network)
             except (RuntimeError, ValueError):  # singular factor
                 return hi, lo, true, iterations, False
-            factor_key = key
-        dx = _solve(factor, network, hi.shape)
+            workspace["factor"] = factor
+            workspace["factorizations"] += 1
+            if workspace.get("recycle"):  # later solves: CG preconditioned by this one
+                preconditioner, pcg_works = factor, True
+        if dx is None:
+            dx = factor.solve(network.forces)
         if not np.all(np.isfinite(dx)):
             return hi, lo, true, iterations, False
         iterations += 1
+        # Line search. On the same active set, the force norm must fall (Newton on a
+        # fixed network). Where the step opens or closes contacts, the true energy must
+        # fall (Armijo): it is C^1 across contact changes and dx a descent direction, so
+        # the active set cannot cycle, as it does with a merit on a fixed network (a
+        # contact the predictor opened is closed again by the next step, and so on).
+        # Below the energy's float64 resolution the true force norm decides instead.
+        descent = max(float(np.sum(network.forces * dx)), 0.0)  # > 0 where H is positive
         t = 1.0
         for _ in range(12):
             new_hi, new_lo = dd_add(hi, lo, t * dx)
-            # the merit is evaluated on the same network the step was computed on
-            trial_network = network_state(
-                new_hi, new_lo, diameters, box_length, candidates, network.mask
-            )
-            if trial_network.norm < network.norm:
+            trial = network_state(new_hi, new_lo, diameters, box_length, candidates)
+            if network is not true:  # a first step on a margin network: its own merit
+                merit = network_state(
+                    new_hi, new_lo, diameters, box_length, candidates, network.mask
+                )
+                accepted = merit.norm < network.norm
+                ratio = merit.norm / network.norm if network.norm > 0 else 0.0
+            elif np.array_equal(trial.mask, network.mask):
+                accepted = trial.norm < network.norm
+                ratio = trial.norm / network.norm if network.norm > 0 else 0.0
+            else:
+                drop = true.energy - trial.energy
+                if abs(drop) > 1e-13 * true.energy:
+                    accepted = drop > 0 and drop >= 1e-4 * t * descent
+                else:
+                    accepted = trial.norm < true.norm
+                ratio = 1.0  # the active set changed: refactorise next time
+            if accepted:
                 break
             t *= 0.5
-            factor_key = None  # a damped step: refactorise next time
         else:
             if reused:  # the stale Jacobian was not good enough: refactorise and retry
-                factor_key = None
+                last_ratio = 1.0
+                pcg_works = False
                 continue
             return hi, lo, true, iterations, False
         first, second = two_largest_displacements_sq(new_hi, reference)
-        if np.sqrt(first) + np.sqrt(second) > skin:
+        if first_update_needed(first, second, skin):
             candidates = build_pairs(new_hi, diameters, float(box_length), skin)
             reference = new_hi.copy()
-        last_ratio = trial_network.norm / network.norm if network.norm > 0 else 0.0
+        last_ratio = ratio if t == 1.0 else 1.0  # a damped step: refactorise next time
         hi, lo = new_hi, new_lo
-        new_true = network_state(hi, lo, diameters, box_length, candidates)
+        new_true = trial
+        if first_update_needed(first, second, skin):
+            new_true = network_state(hi, lo, diameters, box_length, candidates)
         if new_true.stable_key != network.stable_key:
             changes += 1
             if changes > max_contact_changes:
                 return hi, lo, new_true, iterations, False
         true = network = new_true
+
+
+def first_update_needed(first: float, second: float, skin: float) -> bool:
+    """Whether a Verlet list of this skin may miss a pair after displacements whose
+    two largest squares are ``first`` and ``second``."""
+    return bool(np.sqrt(first) + np.sqrt(second) > skin)
 
 
 def wrap_into_box(hi, lo, box_length):

@@ -3,10 +3,12 @@
 Kind ``packings_series``, at ``results/packings/d{d}/N{N}/seed{seed}.h5`` (layout:
 docs/contracts.md). Root attributes: provenance, ``d``, ``N``, ``seed``, the ladder
 settings (one attribute per settings key that the readers use, and all of them as
-canonical JSON in ``settings``), ``complete`` and ``low_end``. One group
-``steps/k{k:+05d}`` per ladder step (datasets ``positions``, ``positions_lo``,
-``diameters``; the scalars of :data:`SCALAR_FIELDS` as attributes) and a ``table`` of
-the scalars, one row per step.
+canonical JSON in ``settings``), ``complete``, ``low_end`` with ``low_end_reason``,
+``P_low``, ``P_isostatic`` and ``k_isostatic``. One group ``steps/k{k:+05d}`` per
+ladder step (datasets ``positions``, ``positions_lo``, ``diameters``; the scalars of
+:data:`SCALAR_FIELDS` as attributes), a ``table`` of the scalars, one row per step,
+and an ``events`` table (:data:`EVENT_FIELDS`): the re-jams, and the changes of the
+contact network below the first isostatic step.
 
 What a file is about is read from its attributes, never from its path.
 
@@ -23,7 +25,16 @@ import numpy as np
 from jamming.io import canonical_json, hdf5_atomic, open_hdf5, read_hdf5_provenance
 from jamming.packings.minimize import extended_positions
 
-__all__ = ["KIND", "PackingSeries", "SCALAR_FIELDS", "load_series", "step_name", "write_series"]
+__all__ = [
+    "EVENT_FIELDS",
+    "KIND",
+    "PackingSeries",
+    "SCALAR_FIELDS",
+    "events_table",
+    "load_series",
+    "step_name",
+    "write_series",
+]
 
 KIND = "packings_series"
 ARRAY_FIELDS = ("positions", "positions_lo", "diameters")
@@ -45,6 +56,27 @@ SCALAR_FIELDS = (
     ("adjustments", np.int64),
     ("dP_dphi", np.float64),
     ("pair_evaluations", np.int64),
+    ("cpu_seconds", np.float64),
+    ("factorizations", np.int64),
+    ("fire_fallback", np.int64),
+    ("rejams", np.int64),
+    ("phi_unjammed", np.float64),
+    ("contacts_opened", np.int64),
+    ("contacts_closed", np.int64),
+)
+# one row per event on the way down, at step k (from step k + 1, the one above it)
+EVENT_FIELDS = (
+    ("k", np.int64),
+    ("kind", "S16"),  # "rejam" or "network_change"
+    ("P_target", np.float64),
+    ("phi_before", np.float64),  # phi of step k + 1
+    ("phi_unjammed", np.float64),  # where the decompression unjammed (NaN: it did not)
+    ("phi_after", np.float64),  # phi of step k
+    ("phi_jump", np.float64),  # phi_after - phi_before
+    ("delta_z_before", np.int64),
+    ("delta_z_after", np.int64),
+    ("contacts_opened", np.int64),
+    ("contacts_closed", np.int64),
 )
 # settings copied to root attributes, one each (the readers of later stages use them)
 SETTINGS_ATTRS = (
@@ -55,11 +87,13 @@ SETTINGS_ATTRS = (
     "n_per_decade",
     "convention",
     "P_max",
+    "P_min",
     "P_floor",
+    "isostatic_decades",
     "P_tolerance",
     "residual_tolerance",
+    "protocol",
     "stop_delta_z",
-    "plateau_decades",
 )
 
 
@@ -79,30 +113,75 @@ def _write_step_group(group, step: dict) -> None:
 
 
 def _read_step_group(group) -> dict:
-    step = {name: group.attrs[name].item() for name, _ in SCALAR_FIELDS}
+    step = {name: group.attrs[name].item() for name, _ in SCALAR_FIELDS if name in group.attrs}
     for name in ARRAY_FIELDS:
         step[name] = group[name][()]
     return step
 
 
-def write_series(
-    settings, out: str | Path, steps: list[dict], record, complete: bool, low_end: str
-) -> Path:
-    """Write the series file atomically; ``settings`` is a LadderSettings."""
+def events_table(steps: list[dict], k_isostatic: int | None) -> np.ndarray:
+    """The events of the way down: every step that re-jammed, and every step below the
+    first isostatic one (``k_isostatic``) whose stable contacts differ from the step's
+    above it."""
+    by_k = {step["k"]: step for step in steps}
+    rows = []
+    for k in sorted(by_k):
+        step, above = by_k[k], by_k.get(k + 1)
+        if k >= 0 or above is None:
+            continue
+        changed = step["contacts_opened"] + step["contacts_closed"] > 0
+        if step["rejams"] > 0:
+            kind = "rejam"
+        elif k_isostatic is not None and k < k_isostatic and changed:
+            kind = "network_change"
+        else:
+            continue
+        rows.append(
+            (
+                k,
+                kind.encode(),
+                step["P_target"],
+                above["phi"],
+                step["phi_unjammed"],
+                step["phi"],
+                step["phi"] - above["phi"],
+                above["delta_z"],
+                step["delta_z"],
+                step["contacts_opened"],
+                step["contacts_closed"],
+            )
+        )
+    return np.array(rows, dtype=list(EVENT_FIELDS))
+
+
+def write_series(settings, out: str | Path, steps: list[dict], record, low: dict) -> Path:
+    """Write the series file atomically; ``settings`` is a LadderSettings, ``low`` the
+    low end the ladder reached (``low_end``, ``reason``, ``P_low``, ``k_isostatic``)."""
     out = Path(out)
     table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
+    by_k = {step["k"]: step for step in steps}
+    k_iso = low.get("k_isostatic")
     with hdf5_atomic(out, KIND, record) as f:
         for key in SETTINGS_ATTRS:
-            f.attrs[key] = getattr(settings, key)
+            if getattr(settings, key) is not None:
+                f.attrs[key] = getattr(settings, key)
         f.attrs["settings"] = canonical_json(settings.as_dict())
-        f.attrs["complete"] = bool(complete)
-        f.attrs["low_end"] = low_end
+        f.attrs["complete"] = low["low_end"] in ("P_min", "delta_z")
+        f.attrs["low_end"] = low["low_end"]
+        f.attrs["low_end_reason"] = low.get("reason", "")
+        f.attrs["P_low"] = float(low["P_low"])
+        # the first step with Delta Z = 0 on the way down (no attribute k_isostatic and
+        # P_isostatic NaN where the way down ended before one)
+        f.attrs["P_isostatic"] = float(by_k[k_iso]["P"]) if k_iso in by_k else np.nan
+        if k_iso in by_k:
+            f.attrs["k_isostatic"] = int(k_iso)
         group = f.create_group("steps")
         for row, step in enumerate(steps):
             _write_step_group(group.create_group(step_name(step["k"])), step)
             for name, _ in SCALAR_FIELDS:
                 table[row][name] = step[name]
         f.create_dataset("table", data=table, chunks=True, compression="gzip", compression_opts=4)
+        f.create_dataset("events", data=events_table(steps, k_iso))
     return out
 
 
@@ -117,7 +196,8 @@ def _plain(value):
 
 
 class PackingSeries:
-    """A packings series file: ``.path``, ``.attrs``, ``.table`` (sorted by P), ``.ks``,
+    """A packings series file: ``.path``, ``.attrs``, ``.table`` (sorted by P), ``.events``
+    (one row per event of the way down, :data:`EVENT_FIELDS`), ``.ks``,
     ``.packing(k)``, ``.packing_extended(k)``, ``.step(k)`` (every field of step k,
     ``positions_lo`` included).
 
@@ -134,8 +214,12 @@ class PackingSeries:
             self.attrs = {key: _plain(value) for key, value in f.attrs.items()}
             self.attrs["provenance"] = read_hdf5_provenance(f)
             table = f["table"][()]
+            events = f["events"][()] if "events" in f else np.zeros(0, dtype=list(EVENT_FIELDS))
         self.attrs["settings"] = self._settings()
         self.table = pd.DataFrame(table).sort_values("P").reset_index(drop=True)
+        self.events = pd.DataFrame(events)
+        if len(self.events):
+            self.events["kind"] = self.events["kind"].str.decode("ascii")
 
     def _settings(self) -> dict:
         if isinstance(self.attrs.get("settings"), str):

@@ -9,6 +9,9 @@ stress, ker(R^T). The modules, in the order the data flows:
 - :mod:`jamming.rigidity.matrix`: contact network, forces f* = (2/s)(1 - r/s), R;
 - :mod:`jamming.rigidity.kernel`: the dense (SVD) and sparse (factor and projector)
   routes to rank(R), the smallest singular values and F;
+- :mod:`jamming.rigidity.ordering` and :mod:`jamming.rigidity.cholesky`: the nested
+  dissection of the contact network and the multifrontal Cholesky of K = R'^T R' that
+  the sparse route uses by default (the other factor is scipy's SuperLU);
 - :mod:`jamming.rigidity.analysis`: :func:`analyze` and :func:`analyze_network`, the
   counting and the checks, :class:`RigidityResult`;
 - :mod:`jamming.rigidity.series`: the per-step driver over a packings series, the
@@ -25,7 +28,14 @@ from jamming.rigidity.analysis import (
     analyze_network,
     span_distance,
 )
-from jamming.rigidity.kernel import DENSE_MAX_COLUMNS, RANK_RTOL, SPARSE_MARGIN
+from jamming.rigidity.kernel import (
+    DEFAULT_FACTORIZATION,
+    DENSE_MAX_COLUMNS,
+    FACTORIZATIONS,
+    RANK_RTOL,
+    SPARSE_MARGIN,
+    SingularStiffness,
+)
 from jamming.rigidity.matrix import ContactNetwork, contact_forces, contact_network, rigidity_matrix
 from jamming.rigidity.series import (
     KIND,
@@ -39,7 +49,9 @@ from jamming.rigidity.series import (
 )
 
 __all__ = [
+    "DEFAULT_FACTORIZATION",
     "DENSE_MAX_COLUMNS",
+    "FACTORIZATIONS",
     "KIND",
     "RANK_RTOL",
     "SPARSE_MARGIN",
@@ -48,6 +60,7 @@ __all__ = [
     "ContactNetwork",
     "RigidityResult",
     "RigiditySeries",
+    "SingularStiffness",
     "Tolerances",
     "analyze",
     "analyze_network",

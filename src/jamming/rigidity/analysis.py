@@ -22,7 +22,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from jamming.rigidity.kernel import RANK_RTOL, choose_method, dense_kernel, sparse_kernel
+from jamming.rigidity.kernel import (
+    DEFAULT_FACTORIZATION,
+    FACTORIZATIONS,
+    RANK_RTOL,
+    choose_method,
+    dense_kernel,
+    sparse_kernel,
+)
 from jamming.rigidity.matrix import contact_network, rigidity_matrix
 
 
@@ -56,6 +63,7 @@ class RigidityResult:
     sigma_zero_max: float  # largest "zero" singular value, ||R^T F||_2 (nan without F)
     sss: np.ndarray | None  # (n_c, Delta Z + 1) orthonormal basis of ker(R^T), or None
     method: str  # "dense" or "sparse"
+    factorization: str = ""  # the sparse route's factor of K ("multifrontal", "superlu")
     checks: dict[str, float] = field(default_factory=dict)
     flag: str = ""  # "" when the counting and every check hold, else the reasons
 
@@ -140,6 +148,7 @@ def analyze(
     n_singular: int = 6,
     tolerances: Tolerances | None = None,
     seed: int = 0,
+    factorization: str = DEFAULT_FACTORIZATION,
 ) -> RigidityResult:
     """Rigidity of one packing: contacts among stable particles, R, counting, SSS basis.
 
@@ -150,8 +159,11 @@ def analyze(
     ``max_basis_delta_z`` (the scene's ``rigidity.sss_max_delta_z``). ``method`` is "auto"
     (dense SVD up to DENSE_MAX_COLUMNS columns of R, else sparse), "dense" or "sparse".
     ``seed`` fixes the random block of the sparse route, so a rerun gives the same F bitwise.
+    ``factorization`` picks the sparse route's factor of K (``kernel.FACTORIZATIONS``); the
+    positions order the multifrontal one by a geometric nested dissection.
     """
     network = contact_network(positions, diameters, box_length)
+    coords = np.mod(np.asarray(positions, dtype=np.float64)[network.stable], float(box_length))
     return analyze_network(
         network.pairs,
         network.normals,
@@ -163,6 +175,9 @@ def analyze(
         n_singular=n_singular,
         tolerances=tolerances,
         seed=seed,
+        factorization=factorization,
+        coords=coords,
+        box_length=float(box_length),
     )
 
 
@@ -177,6 +192,9 @@ def analyze_network(
     n_singular: int = 6,
     tolerances: Tolerances | None = None,
     seed: int = 0,
+    factorization: str = DEFAULT_FACTORIZATION,
+    coords=None,
+    box_length: float | None = None,
 ) -> RigidityResult:
     """Rigidity of a contact network given by its pairs (among ``stable`` particles) and normals.
 
@@ -185,8 +203,13 @@ def analyze_network(
     are checked for balance, positivity and membership of span(F). ``sss`` holds the basis
     of ker(R^T) whenever it was computed, with N_contact - rank(R) columns; it has the
     Delta Z + 1 columns of the contract exactly when ``counting_ok``. The sparse route gives
-    no basis for a floppy network.
+    no basis for a floppy network. ``coords`` (positions of the stable particles, in index
+    order) with ``box_length`` only steer the multifrontal factor's ordering.
     """
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(
+            f"factorization must be one of {', '.join(FACTORIZATIONS)}, got {factorization!r}"
+        )
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     normals = np.asarray(normals, dtype=np.float64)
     stable = np.asarray(stable, dtype=bool)
@@ -218,6 +241,7 @@ def analyze_network(
         forces=forces,
         rigidity_matrix=R,
         method=chosen,
+        factorization=factorization if chosen == "sparse" else "",
     )
     if n_stable == 0:
         return RigidityResult(
@@ -238,7 +262,15 @@ def analyze_network(
         diagnostics: dict[str, float] = {}
     else:
         rank, nonzero, sigma_max, F, diagnostics = sparse_kernel(
-            R, d, basis, int(n_singular), RANK_RTOL, rng
+            R,
+            d,
+            basis,
+            int(n_singular),
+            RANK_RTOL,
+            rng,
+            factorization=factorization,
+            coords=coords,
+            box_length=box_length,
         )
     reasons = []
     expected_rank = d * (n_stable - 1)

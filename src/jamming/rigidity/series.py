@@ -6,7 +6,7 @@ packings series, saving each finished step in the one step store of the workflow
 docs/contracts.md once every step is done; :func:`load_rigidity` reads it back.
 
 A rerun resumes from the saved steps when it has the same settings (``sss_max_delta_z``,
-``method``, the rank tolerance, and the identity of the input packings series: every
+``method``, ``factorization``, the rank tolerance, and the identity of the input packings series: every
 attribute of that file, its provenance included). Other settings are refused with the
 keys that differ; ``resume=False`` (``--no-resume``) starts afresh.
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from jamming.io import StepStore, hdf5_atomic, open_hdf5
 from jamming.rigidity.analysis import RigidityResult, analyze
-from jamming.rigidity.kernel import RANK_RTOL, choose_method
+from jamming.rigidity.kernel import DEFAULT_FACTORIZATION, FACTORIZATIONS, RANK_RTOL, choose_method
 
 KIND = "rigidity_series"
 
@@ -138,7 +138,9 @@ def _read_attrs(group) -> dict[str, Any]:
     return out
 
 
-def store_settings(series, sss_max_delta_z: int, method: str) -> dict[str, Any]:
+def store_settings(
+    series, sss_max_delta_z: int, method: str, factorization: str = DEFAULT_FACTORIZATION
+) -> dict[str, Any]:
     """What the saved steps depend on: the options and the input file's identity.
 
     Every attribute of the packings series (its settings and provenance) is one key
@@ -147,6 +149,7 @@ def store_settings(series, sss_max_delta_z: int, method: str) -> dict[str, Any]:
     settings: dict[str, Any] = {
         "sss_max_delta_z": int(sss_max_delta_z),
         "method": method,
+        "factorization": factorization,
         "rank_rtol": RANK_RTOL,
     }
     for key, value in dict(series.attrs).items():
@@ -171,6 +174,7 @@ def analyze_series(
     method: str = "auto",
     resume: bool = True,
     log=None,
+    factorization: str = DEFAULT_FACTORIZATION,
 ) -> Path:
     """Analyse every ladder step of a packings series and write the ``rigidity_series`` file.
 
@@ -179,11 +183,16 @@ def analyze_series(
     ``.packing_extended(k)``). Each finished step is saved in ``<out_path>.partial/``; a
     rerun resumes from there when the settings match (else
     ``jamming.io.SettingsMismatch``), ``resume=False`` starts afresh. The final file
-    appears atomically and the saved steps are removed.
+    appears atomically and the saved steps are removed. ``factorization`` is the sparse
+    route's factor of K (``jamming.rigidity.kernel.FACTORIZATIONS``).
     """
     if int(sss_max_delta_z) < 0:
         raise ValueError(f"sss_max_delta_z must be >= 0, got {sss_max_delta_z!r}")
     choose_method(method, 0)
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(
+            f"factorization must be one of {', '.join(FACTORIZATIONS)}, got {factorization!r}"
+        )
     table = series.table
     for column in ("k", "P"):
         if column not in table.columns:
@@ -198,7 +207,7 @@ def analyze_series(
             f" {', '.join(REQUIRED_SERIES_ATTRS)} of its input)"
         )
     out_path = Path(out_path)
-    settings = store_settings(series, sss_max_delta_z, method)
+    settings = store_settings(series, sss_max_delta_z, method, factorization)
     # The ladder's minimised packing is positions + positions_lo in longdouble.
     loader = getattr(series, "packing_extended", series.packing)
     ks = [int(k) for k in table["k"].to_numpy()]
@@ -216,24 +225,30 @@ def analyze_series(
                 method=method,
                 max_basis_delta_z=int(sss_max_delta_z),
                 seed=k & 0x7FFFFFFF,
+                factorization=factorization,
             )
             seconds = time.perf_counter() - start
             steps[k] = step_fields(result, step_record(result, k, P, seconds))
             store.save(k, steps[k])
             if log is not None:
                 _log_step(log, k, steps[k], result)
-        _write_series(out_path, attrs, [steps[k] for k in ks], record, sss_max_delta_z, method)
+        _write_series(
+            out_path, attrs, [steps[k] for k in ks], record, sss_max_delta_z, method, factorization
+        )
         store.discard()
     return out_path
 
 
-def _write_series(out_path: Path, attrs, steps, record, sss_max_delta_z: int, method: str) -> None:
+def _write_series(
+    out_path: Path, attrs, steps, record, sss_max_delta_z: int, method: str, factorization: str
+) -> None:
     with hdf5_atomic(out_path, KIND, record) as out:
         for key in COPIED_SERIES_ATTRS:
             if key in attrs:
                 out.attrs[key] = attrs[key]
         out.attrs["sss_max_delta_z"] = int(sss_max_delta_z)
         out.attrs["method"] = method
+        out.attrs["factorization"] = factorization
         out.attrs["rank_rtol"] = RANK_RTOL
         group = out.create_group("steps")
         for step in steps:

@@ -83,6 +83,8 @@ def median_log_vf(
     """(distinct Delta Z, median ln V_f at each, number of samples at each)."""
     delta_z = np.asarray(delta_z)
     log_vf = np.asarray(log_vf, dtype=float)
+    if delta_z.size == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
     order = np.argsort(delta_z, kind="stable")
     dz_sorted = delta_z[order]
     values, starts, counts = np.unique(dz_sorted, return_index=True, return_counts=True)

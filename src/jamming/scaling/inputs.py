@@ -2,14 +2,22 @@
 
 - :func:`read_ladder`: the good steps of one rigidity series (``jamming.rigidity.load_rigidity``);
 - :func:`read_forcevolume`: the converged force volumes of one series
-  (``jamming.forcevolume.load_forcevolume``);
+  (``jamming.forcevolume.load_forcevolume``), and the steps that failed;
 - :func:`read_angoricity`: the main estimator's curve and fit of one (d, N) (the
   angoricity stage's curve CSV and the ``_fit.json`` beside it);
 - :func:`load_systems`: all of them, grouped into one :class:`SystemData` per (d, N).
 
 What a file is about (d, N, seed) comes from the file's own attributes, never from its
-path; a file whose attributes do not fit with the other files of its system is refused
-with a message naming it. This module must not fit anything (:mod:`jamming.scaling.system`).
+path; a file whose attributes do not fit with the other files of its system, or with the
+workflow path it was found at (``jamming.io.check_layout``), is refused with a message
+naming it.
+
+A force-volume step that failed (NaN, or not converged) is not a force volume: it is left
+out of the fits, and counted and named (``SeriesSteps.failed``, the summary's
+``n_fv_failed`` and notes). A series whose every step failed is refused: it is a broken
+file or run, not a measurement. A series without any step (the ladder ended above the
+force-volume range) is kept for B and counted in the notes. This module must not fit
+anything (:mod:`jamming.scaling.system`).
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from jamming.io import FileFormatError
 from jamming.scaling.system import SystemData
 
 __all__ = [
+    "FAILED_COLUMNS",
     "AngoricityData",
     "SeriesSteps",
     "load_systems",
@@ -36,15 +45,26 @@ __all__ = [
 ]
 
 
+#: Columns of ``SeriesSteps.failed``: the force-volume steps left out, and why.
+FAILED_COLUMNS = ["k", "P", "delta_z", "note"]
+
+
 @dataclasses.dataclass(frozen=True)
 class SeriesSteps:
-    """The ladder steps of one (d, N, seed) series that the fits use."""
+    """The ladder steps of one (d, N, seed) series that the fits use.
+
+    ``failed``: for a force-volume series, the steps it computed without a usable force
+    volume (columns :data:`FAILED_COLUMNS`); empty otherwise.
+    """
 
     path: Path
     d: int
     N: int
     seed: int
     table: pd.DataFrame
+    failed: pd.DataFrame = dataclasses.field(
+        default_factory=lambda: pd.DataFrame(columns=FAILED_COLUMNS)
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,6 +99,29 @@ def _good_flag(flags: pd.Series) -> np.ndarray:
     return np.array([ok(v) for v in flags], dtype=bool)
 
 
+def _numeric(frame: pd.DataFrame, columns, path, stage: str) -> pd.DataFrame:
+    """``frame`` with ``columns`` as floats; FileFormatError naming the first non-number."""
+    out = frame.copy()
+    for column in columns:
+        values = out[column]
+        parsed = pd.to_numeric(values, errors="coerce")
+        bad = parsed.isna() & values.notna()
+        if values.dtype == object:
+            bad &= ~values.astype(str).str.strip().str.lower().isin(["", "nan"])
+        if bad.any():
+            row = int(np.argmax(bad.to_numpy()))
+            raise FileFormatError(
+                f"{path}: {stage} column {column!r} holds {values.iloc[row]!r} in row"
+                f" {row + 1}, expected a number"
+            )
+        out[column] = parsed.astype(float)
+    return out
+
+
+def _converged(values: pd.Series) -> np.ndarray:
+    return values.astype(str).str.strip().str.lower().isin(["true", "1", "1.0"]).to_numpy()
+
+
 def read_ladder(path: str | Path) -> SeriesSteps:
     """Columns k, P, delta_z of the good steps (empty ``flag``) of one rigidity series."""
     from jamming.rigidity import load_rigidity
@@ -90,18 +133,27 @@ def read_ladder(path: str | Path) -> SeriesSteps:
         raise FileFormatError(f"{path}: rigidity table lacks columns {sorted(missing)}")
     if "flag" in table.columns:
         table = table[_good_flag(table["flag"])]
+    table = _numeric(table[["k", "P", "delta_z"]], ("k", "P", "delta_z"), path, "rigidity")
     attrs = series.attrs
+    _check_layout(path, attrs)
     return SeriesSteps(
         Path(path),
         _int_attr(attrs, "d", path),
         _int_attr(attrs, "N", path),
         _int_attr(attrs, "seed", path),
-        table[["k", "P", "delta_z"]].reset_index(drop=True),
+        table.reset_index(drop=True),
     )
 
 
+def _check_layout(path, attrs) -> None:
+    from jamming.io import check_layout
+
+    check_layout(path, attrs)
+
+
 def read_forcevolume(path: str | Path) -> SeriesSteps:
-    """Columns k, P, delta_z, log_V_f of the converged, finite steps of one series."""
+    """Columns k, P, delta_z, log_V_f of the usable steps of one series (converged, finite
+    ln V_f), and in ``.failed`` the steps without a usable force volume, with their note."""
     from jamming.forcevolume import load_forcevolume
 
     series = load_forcevolume(path)
@@ -109,17 +161,30 @@ def read_forcevolume(path: str | Path) -> SeriesSteps:
     missing = {"k", "P", "delta_z", "log_V_f"} - set(frame.columns)
     if missing:
         raise FileFormatError(f"{path}: forcevolume table lacks columns {sorted(missing)}")
+    frame = _numeric(frame, ("k", "P", "delta_z", "log_V_f"), path, "forcevolume")
     keep = np.isfinite(frame["log_V_f"].to_numpy(dtype=float))
     if "converged" in frame.columns:
-        conv = frame["converged"].astype(str).str.lower().isin(["true", "1", "1.0"])
-        keep &= conv.to_numpy()
+        keep &= _converged(frame["converged"])
+    notes = frame["note"] if "note" in frame.columns else pd.Series([""] * len(frame))
+    failed = frame.loc[~keep, ["k", "P", "delta_z"]].assign(
+        note=[str(n) if str(n) not in ("", "nan") else "not converged" for n in notes[~keep]]
+    )
     attrs = series.attrs
+    _check_layout(path, attrs)
+    if len(frame) and not keep.any():
+        first = failed["note"].iloc[0]
+        raise ValueError(
+            f"{path}: none of its {len(frame)} force-volume steps is usable (each failed or"
+            f" did not converge; the first: k={int(failed['k'].iloc[0])}, {first}); rerun"
+            " the forcevolume stage of this series, or leave the series out"
+        )
     return SeriesSteps(
         Path(path),
         _int_attr(attrs, "d", path),
         _int_attr(attrs, "N", path),
         _int_attr(attrs, "seed", path),
         frame.loc[keep, ["k", "P", "delta_z", "log_V_f"]].reset_index(drop=True),
+        failed.reset_index(drop=True),
     )
 
 
@@ -173,9 +238,19 @@ def _check_pairs(first, second, name_first: str, name_second: str) -> None:
                 )
 
 
-def _pooled(series: Mapping[int, SeriesSteps]) -> pd.DataFrame:
-    """The tables of a system's series one under the other, with a ``series`` column (the seed)."""
-    frames = [s.table.assign(series=s.seed)[["series", *s.table.columns]] for s in series.values()]
+def _pooled(series: Mapping[int, SeriesSteps], part: str = "table") -> pd.DataFrame:
+    """The tables (or ``failed`` tables) of a system's series one under the other, with a
+    ``series`` column (the seed)."""
+    frames = [
+        getattr(s, part).assign(series=s.seed)[["series", *getattr(s, part).columns]]
+        for s in series.values()
+    ]
+    # An empty table (a series without force volumes) would make every column an object
+    # column in the concatenation, and NumPy's ufuncs refuse those.
+    frames = [f for f in frames if len(f)]
+    if not frames:
+        columns = ["series", *getattr(next(iter(series.values())), part).columns]
+        return pd.DataFrame({c: pd.Series(dtype=object if c == "note" else float) for c in columns})
     return pd.concat(frames, ignore_index=True)
 
 
@@ -223,6 +298,8 @@ def load_systems(
                 forcevolume=_pooled(fvs[key]),
                 curve=None if ang is None else ang.curve,
                 angoricity_fit=None if ang is None else ang.fit,
+                fv_failed=_pooled(fvs[key], "failed"),
+                fv_empty=tuple(sorted(s for s, one in fvs[key].items() if one.table.empty)),
             )
         )
     return out

@@ -1,7 +1,9 @@
 """The scaling stage's three files, their writer and their readers, and the one call that fills them.
 
 - ``results/tables/summary.csv`` (kind ``summary_table``): one row per (d, N), columns
-  :data:`SUMMARY_COLUMNS`; errors are ``<quantity>_err``;
+  :data:`SUMMARY_COLUMNS`; errors are ``<quantity>_err``; ``n_fv_series`` counts the
+  series with force volumes, ``n_fv_failed`` the force-volume steps left out as failed,
+  ``notes`` says in words what a fit left out or could not give;
 - ``results/tables/summary_fits.json`` (kind ``summary_fits``): the fit options, per
   system the fit ranges, bootstrap estimates (value, err, 95 % interval) and notes;
 - ``results/tables/entropy_comparison.csv`` (kind ``entropy_comparison``): the curves of
@@ -49,10 +51,12 @@ FITS_KIND = "summary_fits"
 ENTROPY_KIND = "entropy_comparison"
 
 SUMMARY_COLUMNS = [
-    "d", "N", "n_series", "B", "B_err", "gamma", "gamma_err", "C", "C_err",
-    "P_c", "P_c_err", "A", "A_err", "A_over_dm", "h_f", "h_f_err", "dz_c", "dz_c_err",
-    "h_f_entropy", "h_f_entropy_err", "B_d", "B_d_err",
+    "d", "N", "n_series", "n_fv_series", "n_fv_failed", "B", "B_err", "gamma", "gamma_err",
+    "C", "C_err", "P_c", "P_c_err", "A", "A_err", "A_over_dm", "h_f", "h_f_err", "dz_c",
+    "dz_c_err", "h_f_entropy", "h_f_entropy_err", "B_d", "B_d_err", "notes",
 ]  # fmt: skip
+#: The columns of the summary that hold text; every other one is a number.
+TEXT_COLUMNS = ("notes",)
 
 
 def summarize(systems: Sequence[SystemData], opts: FitOptions):
@@ -113,10 +117,13 @@ def load_summary(path: str | Path) -> ScalingFile:
     """The summary table (``.table``, one row per (d, N)), checked for its columns."""
     from jamming.io import FileFormatError, read_csv
 
-    table, attrs = read_csv(path, SUMMARY_KIND)
+    numeric = [c for c in SUMMARY_COLUMNS if c not in TEXT_COLUMNS]
+    table, attrs = read_csv(path, SUMMARY_KIND, numeric=numeric)
     missing = set(SUMMARY_COLUMNS) - set(table.columns)
     if missing:
         raise FileFormatError(f"{path}: summary table lacks columns {sorted(missing)}")
+    # an empty note reads back as NaN
+    table["notes"] = ["" if isinstance(v, float) and v != v else str(v) for v in table["notes"]]
     return ScalingFile(Path(path), attrs, table)
 
 
@@ -136,7 +143,8 @@ def load_entropy_curves(path: str | Path) -> ScalingFile:
     """The entropy-comparison curves (``.table``) written by :func:`write_summary`."""
     from jamming.io import FileFormatError, read_csv
 
-    table, attrs = read_csv(path, ENTROPY_KIND)
+    numeric = [c for c in ENTROPY_COLUMNS if c != "source"]
+    table, attrs = read_csv(path, ENTROPY_KIND, numeric=numeric)
     missing = set(ENTROPY_COLUMNS) - set(table.columns)
     if missing:
         raise FileFormatError(f"{path}: entropy_comparison table lacks columns {sorted(missing)}")

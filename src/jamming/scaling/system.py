@@ -6,6 +6,15 @@ come with the angoricity stage's own bootstrap errors only, so they enter the bo
 h_f and dz_c as independent Gaussian draws of that size (an approximation: the two
 bootstraps resample the same seeds, so the true errors may be somewhat correlated).
 
+Failed force-volume steps (``SystemData.fv_failed``) are not in the fits; they are
+counted and named in the notes. The force-volume constants are bootstrapped over the
+series that have force volumes only: a series without any (``fv_empty``, or none usable)
+cannot stand in for a measured one, so it never makes an error bar smaller. When every
+series has force volumes, one resample of seeds serves both fits (B and gamma stay
+correlated as measured); otherwise the force-volume series are resampled on their own.
+With fewer than two such series the force-volume errors are NaN, with a note. A resample
+whose force-volume fit fails loses gamma and C only, not B.
+
 This module works on tables already read (:class:`SystemData`); it must not read or
 write files (:mod:`jamming.scaling.inputs` and :mod:`jamming.scaling.summary` do).
 """
@@ -51,6 +60,9 @@ class SystemData:
     ``curve``: columns P, alpha, alpha_err (the main estimator, sorted by P), or None.
     ``angoricity_fit``: the main estimator's fit dict (A, A_err, P_c, P_c_err, offset,
     A_over_dm, ...), or None.
+    ``fv_failed``: columns series, k, P, delta_z, note: force-volume steps without a usable
+    value (left out of ``forcevolume``). ``fv_empty``: the series whose force-volume file
+    has no step at all (the ladder ended above the force-volume range).
     """
 
     d: int
@@ -59,10 +71,17 @@ class SystemData:
     forcevolume: pd.DataFrame
     curve: pd.DataFrame | None = None
     angoricity_fit: Mapping[str, Any] | None = None
+    fv_failed: pd.DataFrame | None = None
+    fv_empty: tuple = ()
 
     @property
     def series(self) -> list:
         return sorted(set(self.ladder["series"]) | set(self.forcevolume["series"]))
+
+    @property
+    def fv_series(self) -> list:
+        """The series with at least one usable force volume."""
+        return sorted(set(self.forcevolume["series"]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,12 +103,17 @@ class FitOptions:
     seed: int = 0  # seed of the bootstrap's random numbers, not a config key
 
     def __post_init__(self):
-        if not self.min_pn2 > 0:
+        if not (math.isfinite(self.min_pn2) and self.min_pn2 > 0):
             raise ValueError(f"min_pn2 (scaling.B_min_PN2) must be positive, got {self.min_pn2}")
         if self.n_bootstrap < 0:
-            raise ValueError(f"n_bootstrap must be >= 0, got {self.n_bootstrap}")
+            raise ValueError(
+                f"n_bootstrap (scaling.n_bootstrap) must be >= 0, got {self.n_bootstrap}"
+            )
         if self.dz_max is not None and self.dz_max < self.dz_min:
-            raise ValueError(f"dz_max={self.dz_max} must be >= dz_min={self.dz_min}")
+            raise ValueError(
+                f"dz_max={self.dz_max} must be >= dz_min={self.dz_min}"
+                " (scaling.fv_delta_z_max, scaling.fv_delta_z_min)"
+            )
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any] | None = None, **overrides) -> FitOptions:
@@ -185,16 +209,20 @@ def _fits_once(
 ) -> dict[str, float]:
     """Every fitted number from one (possibly resampled) set of series."""
     out = {k: math.nan for k in ("B", "gamma", "C", "h_f", "dz_c", "h_f_entropy", "entropy_c")}
+    # B and the force-volume fit fail on their own: one failing must not take the other along.
     try:
-        b = fit_B(ladder["delta_z"], N, ladder["P"], opts.min_pn2).slope
-        fvfit = fit_force_volume(fv["delta_z"], fv["log_V_f"], opts.dz_min, opts.dz_max)
+        out["B"] = b = fit_B(ladder["delta_z"], N, ladder["P"], opts.min_pn2).slope
     except ValueError:
         return out
-    out["B"] = b
-    out["gamma"] = math.exp(fvfit.slope)
-    out["C"] = math.exp(fvfit.intercept)
+    try:
+        fvfit = fit_force_volume(fv["delta_z"], fv["log_V_f"], opts.dz_min, opts.dz_max)
+        out["gamma"] = math.exp(fvfit.slope)
+        out["C"] = math.exp(fvfit.intercept)
+    except ValueError:
+        pass
     if np.isfinite(P_c) and P_c > 0:
-        out["h_f"] = h_f_from_pc(out["gamma"], b, N, P_c)
+        if np.isfinite(out["gamma"]):
+            out["h_f"] = h_f_from_pc(out["gamma"], b, N, P_c)
         out["dz_c"] = dz_c_from_pc(b, P_c)
     if curve_alpha is not None and np.isfinite(A) and A > 0:
         try:
@@ -216,27 +244,41 @@ def _bootstrap(
 ):
     """Replicates of every fitted number over series resampled with replacement; notes."""
     series = sd.series
+    fv_series = sd.fv_series
+    joint = fv_series == series
     rng = np.random.default_rng(opts.seed)
     reps: dict[str, list[float]] = {k: [] for k in point}
     notes: list[str] = []
     if len(series) < 2 or opts.n_bootstrap < 2:
         notes.append("one series: no bootstrap errors (errors are NaN)")
         return reps, notes
+    if len(fv_series) < 2:
+        notes.append(
+            f"{len(fv_series)} series with force volumes: no bootstrap errors for gamma, C,"
+            " h_f, h_f_entropy (errors are NaN)"
+        )
     pc_known = np.isfinite(P_c_err)
     a_known = np.isfinite(A_err)
     if np.isfinite(P_c) and not pc_known:
         notes.append("P_c_err unknown: h_f and dz_c errors carry only the series bootstrap")
     for _ in range(opts.n_bootstrap):
         picks = [series[i] for i in rng.integers(0, len(series), len(series))]
+        if joint:
+            fv_picks = picks
+        elif len(fv_series) >= 2:
+            fv_picks = [fv_series[i] for i in rng.integers(0, len(fv_series), len(fv_series))]
+        else:
+            fv_picks = []  # no resample of the force volumes: their errors stay NaN
         pc_b = P_c
         if pc_known:
             pc_b = P_c + P_c_err * rng.standard_normal()
             while pc_b <= 0:  # a positive crossover pressure is a constraint of the model
                 pc_b = P_c + P_c_err * rng.standard_normal()
         a_b = A + A_err * rng.standard_normal() if a_known else A
-        alpha_b = None if alpha is None else alpha + alpha_err * rng.standard_normal(alpha.size)
+        # a draw of the whole scaled curve: cumulative errors correlated along the chain
+        alpha_b = alpha if alpha is None or alpha_err is None else alpha_err.draw(rng)
         one = _fits_once(
-            sd.N, lad.take(picks), fvc.take(picks), opts, pc_b, a_b, offset, curve_P, alpha_b
+            sd.N, lad.take(picks), fvc.take(fv_picks), opts, pc_b, a_b, offset, curve_P, alpha_b
         )
         for key, value in one.items():
             reps[key].append(value)
@@ -247,37 +289,64 @@ def fit_system(sd: SystemData, opts: FitOptions) -> tuple[dict[str, float], dict
     """All constants of one (d, N): the summary row and a diagnostics record."""
     if sd.ladder.empty:
         raise ValueError(f"d={sd.d}, N={sd.N}: no ladder steps (rigidity series) to fit B")
-    if sd.forcevolume.empty:
-        raise ValueError(f"d={sd.d}, N={sd.N}: no force volumes to fit V_f = C gamma^(Delta Z)")
     fit = dict(sd.angoricity_fit or {})
     P_c, P_c_err = _num(fit.get("P_c")), _num(fit.get("P_c_err"))
     A, A_err = _num(fit.get("A")), _num(fit.get("A_err"))
+    # The entropy match integrates (alpha - offset) / A. Its bootstrap draws the whole
+    # scaled curve with A, c1 and the offset refitted (jamming.angoricity.draws): the
+    # chain's cumulative errors stay correlated, and A's error is not counted twice.
+    from jamming.angoricity.draws import ScaledCurveDraws, has_curve_draws
+
     alpha = alpha_err = None
-    if sd.curve is not None and fit:
-        alpha = sd.curve["alpha"].to_numpy(dtype=float)
-        alpha_err = np.nan_to_num(sd.curve["alpha_err"].to_numpy(dtype=float), nan=0.0)
+    if sd.curve is not None and fit and np.isfinite(A) and A > 0:
+        alpha = (sd.curve["alpha"].to_numpy(dtype=float) - _num(fit.get("offset"))) / A
+        if has_curve_draws(fit):
+            alpha_err = ScaledCurveDraws(fit, sd.curve["P"].to_numpy(dtype=float))
 
     b_fit = fit_B(sd.ladder["delta_z"].to_numpy(), sd.N, sd.ladder["P"].to_numpy(), opts.min_pn2)
-    fv_fit = fit_force_volume(
-        sd.forcevolume["delta_z"].to_numpy(),
-        sd.forcevolume["log_V_f"].to_numpy(),
-        opts.dz_min,
-        opts.dz_max,
-    )
-    offset = _num(fit.get("offset"))
+    fv_notes = _force_volume_notes(sd)
+    try:
+        fv_fit = fit_force_volume(
+            sd.forcevolume["delta_z"].to_numpy(dtype=float),
+            sd.forcevolume["log_V_f"].to_numpy(dtype=float),
+            opts.dz_min,
+            opts.dz_max,
+        )
+    except ValueError as exc:
+        fv_fit = None
+        fv_notes.append(f"no force-volume fit: {exc}; gamma, C, h_f are NaN")
     curve_P = None if sd.curve is None else sd.curve["P"].to_numpy(dtype=float)
     lad = _Columns(sd.ladder, ["delta_z", "P"])
     fvc = _Columns(sd.forcevolume, ["delta_z", "P", "log_V_f"])
-    point = _fits_once(sd.N, lad.cols, fvc.cols, opts, P_c, A, offset, curve_P, alpha)
+    # alpha is already (alpha - offset) / A: A = 1, offset = 0 for the entropy integral
+    point = _fits_once(sd.N, lad.cols, fvc.cols, opts, P_c, 1.0, 0.0, curve_P, alpha)
     reps, notes = _bootstrap(
-        sd, opts, point, lad, fvc, P_c, P_c_err, A, A_err, offset, curve_P, alpha, alpha_err
+        sd, opts, point, lad, fvc, P_c, P_c_err, 1.0, math.nan, 0.0, curve_P, alpha, alpha_err
     )
 
+    notes = fv_notes + notes
     est = {key: BootstrapEstimate.from_replicates(point[key], np.array(reps[key])) for key in point}
+    failures = (
+        {k: int(opts.n_bootstrap - v.n_bootstrap) for k, v in est.items()} if reps["B"] else {}
+    )
+    for key in ("B", "gamma", "C"):
+        lost = failures.get(key, 0)
+        if lost and np.isfinite(est[key].stderr):
+            notes.append(
+                f"{key}: {lost} of {opts.n_bootstrap} bootstrap resamples could not be fitted"
+                " and are left out of its error"
+            )
     A_over_dm = _num(fit.get("A_over_dm"))
     if not np.isfinite(A_over_dm) and opts.m and np.isfinite(A):
         A_over_dm = A / (sd.d * opts.m)
-    row = {"d": sd.d, "N": sd.N, "n_series": len(sd.series)}
+    n_failed = 0 if sd.fv_failed is None else len(sd.fv_failed)
+    row = {
+        "d": sd.d,
+        "N": sd.N,
+        "n_series": len(sd.series),
+        "n_fv_series": len(sd.fv_series),
+        "n_fv_failed": n_failed,
+    }
     for key in ("B", "gamma", "C"):
         row[key], row[f"{key}_err"] = est[key].value, est[key].stderr
     row.update({"P_c": P_c, "P_c_err": P_c_err, "A": A, "A_err": A_err, "A_over_dm": A_over_dm})
@@ -302,19 +371,54 @@ def fit_system(sd: SystemData, opts: FitOptions) -> tuple[dict[str, float], dict
             "P_range": list(b_fit.x_range),
         },
         "force_volume_fit": {
-            **dataclasses.asdict(fv_fit),
+            **({} if fv_fit is None else dataclasses.asdict(fv_fit)),
             "range": f"Delta Z in [{opts.dz_min}, {opts.dz_max}]",
-            "delta_z_range": list(fv_fit.x_range),
+            "delta_z_range": None if fv_fit is None else list(fv_fit.x_range),
+            "series": [str(s) for s in sd.fv_series],
+            "failed_steps": _failed_records(sd),
         },
         "angoricity_fit": {k: fit.get(k) for k in angoricity_keys if k in fit},
         "entropy_constant_c": point["entropy_c"],
         "estimates": {k: v.as_dict() for k, v in est.items()},
-        "bootstrap_failures": (
-            {k: int(opts.n_bootstrap - v.n_bootstrap) for k, v in est.items()} if reps["B"] else {}
-        ),
+        "bootstrap_failures": failures,
         "notes": notes,
     }
+    row["notes"] = "; ".join(notes)
     return row, diagnostics
+
+
+def _failed_records(sd: SystemData) -> list[dict[str, Any]]:
+    if sd.fv_failed is None or sd.fv_failed.empty:
+        return []
+    return [
+        {"series": str(r.series), "k": int(r.k), "delta_z": int(r.delta_z), "note": str(r.note)}
+        for r in sd.fv_failed.itertuples()
+    ]
+
+
+def _force_volume_notes(sd: SystemData, shown: int = 5) -> list[str]:
+    """What the force-volume fit leaves out: failed steps, series without force volumes."""
+    notes = []
+    failed = sd.fv_failed
+    if failed is not None and not failed.empty:
+        named = [
+            f"seed {r.series} k={int(r.k)} ({r.note})" for r in failed.head(shown).itertuples()
+        ]
+        more = f" and {len(failed) - shown} more" if len(failed) > shown else ""
+        notes.append(
+            f"{len(failed)} force-volume steps failed or did not converge and are left out of"
+            f" the V_f fit: {', '.join(named)}{more}"
+        )
+    empty = [s for s in sd.series if s in set(sd.fv_empty)]
+    if empty:
+        notes.append(
+            f"{len(empty)} series without any force-volume step (the ladder ended above the"
+            f" force-volume range; used for B only): seeds {empty}"
+        )
+    lacking = [s for s in sd.series if s not in set(sd.fv_series) and s not in set(empty)]
+    if lacking:
+        notes.append(f"series without a usable force volume (used for B only): seeds {lacking}")
+    return notes
 
 
 def fit_B_dimension(
@@ -366,11 +470,14 @@ def entropy_curves(sd: SystemData, row: Mapping[str, float], c: float) -> pd.Dat
     s_ang = angoricity_entropy(
         P_ang, sd.curve["alpha"].to_numpy(dtype=float), fit["A"], fit["offset"]
     )
-    # the integrated alpha errors, taken as fully correlated along the curve
-    alpha_err = np.nan_to_num(sd.curve["alpha_err"].to_numpy(dtype=float))
-    s_err = np.concatenate(
-        [[0.0], np.cumsum(0.5 * np.diff(np.log(P_ang)) * (P_ang[1:] * alpha_err[1:]) / fit["A"])]
-    )
+    # S_ang's error from draws of the scaled curve (jamming.angoricity.draws): the chain's
+    # errors are cumulative and correlated along it, not independent per step
+    from jamming.angoricity.draws import draw_scaled_curves, has_curve_draws
+
+    s_err = np.full(P_ang.size, np.nan)
+    if has_curve_draws(fit):
+        draws = draw_scaled_curves(fit, np.random.default_rng(0), 200, P_ang)
+        s_err = np.std([angoricity_entropy(P_ang, a, 1.0, 0.0) for a in draws], axis=0, ddof=1)
     for p, s, e in zip(P_ang, s_ang, s_err):
         rows.append(("angoricity", p, s + c - math.log(p), e, 0))
     fv = sd.forcevolume

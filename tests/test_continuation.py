@@ -1,0 +1,180 @@
+"""The continuation protocol: the isostatic network followed below Delta Z = 0 (same
+contacts, P linear in phi), its linear response against finite differences, contact
+changes detected and recorded, the same minimum as the secant protocol's minimiser,
+and a low end that double-double positions cannot resolve refused."""
+
+import numpy as np
+import pytest
+
+from jamming.packings import ladder
+from jamming.packings.contacts import count_contacts, shrink_to_delta_z
+from jamming.packings.continuation import linear_response
+from jamming.packings.ladder import LadderSettings, run_ladder
+from jamming.packings.minimize import MinimizeResult, minimize
+from jamming.packings.newton import wrap_into_box
+from jamming.packings.secant import Trial
+from jamming.packings.series import events_table, load_series
+from jamming.packings.settings import resolvable_pressure
+
+SMALL = dict(P_start=1e-2, P_max=3e-2, P_min=1e-7, n_per_decade=5)
+
+
+def quiet(_):
+    pass
+
+
+@pytest.fixture(scope="module")
+def deep_run(tmp_path_factory):
+    settings = LadderSettings.from_config(d=2, N=32, seed=0, **SMALL)
+    out = tmp_path_factory.mktemp("deep") / "seed0.h5"
+    run_ladder(settings, out, log=quiet)
+    return settings, load_series(out)
+
+
+def _stable_pairs(series, k):
+    x, diameters, box = series.packing(k)
+    kept, _, count = count_contacts(x, diameters, box)
+    return {tuple(p) for p in kept.pairs}, count
+
+
+def test_isostatic_continuation_keeps_the_network_and_p_linear_in_phi(deep_run):
+    settings, series = deep_run
+    k_iso = series.attrs["k_isostatic"]
+    t = series.table
+    below = t[t["k"] <= k_iso].sort_values("k")
+    assert len(below) >= 10  # at least two decades below the first Delta Z = 0
+    pairs, _ = _stable_pairs(series, k_iso)
+    for k in below["k"]:
+        same, count = _stable_pairs(series, int(k))
+        assert same == pairs and count.delta_z == 0, k
+    steps = below[below["k"] < k_iso]  # the step reaching Delta Z = 0 lost a contact
+    assert (steps["contacts_opened"] + steps["contacts_closed"] == 0).all()
+    assert series.events.empty
+    # P = B (phi - phi_c) on a fixed network near jamming: over the two lowest decades a
+    # straight line (the curvature is ~P relative), with the analytic slope of the
+    # linear response constant along it
+    low = below[below["P"] <= 100 * below["P"].min()]
+    slope, intercept = np.polyfit(low["phi"], low["P"], 1)
+    fit = slope * low["phi"] + intercept
+    assert np.max(np.abs(fit - low["P"])) <= 1e-4 * low["P"].max()
+    assert low["dP_dphi"].to_numpy() == pytest.approx(slope, rel=1e-3)
+    chords = np.diff(low["P"].to_numpy()) / np.diff(low["phi"].to_numpy())
+    assert chords == pytest.approx(slope, rel=1e-3)
+    # every step converged on the isostatic branch by Newton alone, in few iterations
+    assert (steps["fire_fallback"] == 0).all() and (steps["fire_iterations"] == 0).all()
+    assert steps["newton_iterations"].median() <= 3
+    assert (steps["residual"] <= settings.residual_tolerance).all()
+
+
+def test_linear_response_matches_finite_differences(deep_run):
+    """dx/dlambda and dP/dphi of the fixed network against two minimisations at
+    lambda = 1 +- h (central difference)."""
+    _, series = deep_run
+    k = series.attrs["k_isostatic"] - 2
+    step = series.step(k)
+    x, lo, diameters, box = (
+        step["positions"],
+        step["positions_lo"],
+        step["diameters"],
+        step["box_length"],
+    )
+    skin = 0.05 * diameters.min()
+    response = linear_response(x, lo, diameters, box, skin)
+    assert response.P == pytest.approx(step["P"], rel=1e-12)
+    assert response.is_minimum and response.factor.negative == 0
+    h = 1e-6
+    ends = []
+    for sign in (+1, -1):
+        scale = 1 + sign * h
+        r = minimize(x, diameters * scale, box, positions_lo=lo)
+        ends.append((r, scale))
+    (rp, sp_), (rm, sm) = ends
+    pinned = int(np.flatnonzero(response.state.stable)[0])
+
+    def rel(r):  # positions relative to the pinned particle (Newton's frame)
+        y, _ = wrap_into_box(r.positions - r.positions[pinned] + x[pinned], r.positions_lo, box)
+        return y
+
+    stable = response.state.stable
+    fd = (rel(rp) - rel(rm)) / (2 * h)
+    fd = (fd + box / (2 * h) / 2) % (box / (2 * h)) - box / (2 * h) / 2  # unwrap box jumps
+    assert np.allclose(
+        fd[stable],
+        response.dx_dlambda[stable],
+        rtol=1e-3,
+        atol=1e-3 * np.abs(response.dx_dlambda).max(),
+    )
+    from jamming.packings.potential import mean_particle_volume, packing_fraction
+
+    d = x.shape[1]
+    P = [mean_particle_volume(diameters * s, d) * r.virial / (d * box**d) for r, s in ends]
+    phi = [packing_fraction(diameters * s, box, d) for _, s in ends]
+    assert response.dP_dphi == pytest.approx((P[0] - P[1]) / (phi[0] - phi[1]), rel=1e-5)
+
+
+def test_continuation_and_the_old_minimiser_reach_the_same_packing(deep_run):
+    """On a step without a rearrangement: the continuation's packing, and FIRE + Newton
+    from the previous packing at the same diameters, agree to 1e-10."""
+    settings, series = deep_run
+    k = series.attrs["k_isostatic"] - 1
+    previous = series.step(k)
+    before = series.step(k + 1)
+    step = ladder.next_step(settings, previous, before, k - 1)
+    assert step["fire_fallback"] == 0 and step["fire_iterations"] == 0
+    old = minimize(
+        previous["positions"],
+        step["diameters"],
+        step["box_length"],
+        positions_lo=previous["positions_lo"],
+    )
+    box = step["box_length"]
+    _, stable, _ = count_contacts(step["positions"], step["diameters"], box)
+    a = (step["positions"] + step["positions_lo"])[stable]  # rattlers are free to differ
+    b = (old.positions + old.positions_lo)[stable]
+    shift = a[0] - b[0]  # the same packing up to a translation
+    diff = (a - b - shift + box / 2) % box - box / 2
+    assert np.abs(diff).max() <= 1e-10
+    secant = LadderSettings.from_config(d=2, N=32, seed=0, protocol="secant", **SMALL)
+    other = ladder.next_step(secant, previous, before, k - 1)
+    assert abs(other["P"] / step["P"] - 1) <= 2 * settings.P_tolerance
+    assert other["n_contacts"] == step["n_contacts"] and other["delta_z"] == step["delta_z"]
+
+
+def test_a_contact_that_opens_is_detected_and_recorded():
+    """Two packings of one network, the second with one contact opened (the diameters
+    shrunk until Delta Z drops by one): the ladder's step record counts it, and below
+    the first isostatic step it is an event of the series."""
+    settings = LadderSettings.from_config(d=2, N=32, seed=0, **SMALL)
+    first = ladder.initial_step(settings)
+    x, diameters, box = first["positions"], first["diameters"], first["box_length"]
+    _, _, count = count_contacts(x, diameters, box)
+    shrunk = shrink_to_delta_z(x, diameters, box, count.delta_z - 1)
+    same_positions = MinimizeResult(x, first["positions_lo"], 0.0, 0.0, 0.0, 0, True, 0, 0, 0)
+    found = {
+        "trial": Trial(same_positions, shrunk, box, 2),
+        "fire_iterations": 0,
+        "newton_iterations": 0,
+        "adjustments": 1,
+        "dP_dphi": 1.0,
+        "pair_evaluations": 0,
+    }
+    step = ladder._make_step(
+        settings, -1, settings.pressure(-1), box, found, ladder._clock(), first
+    )
+    assert step["contacts_opened"] >= 1 and step["contacts_closed"] == 0
+    events = events_table([first, step], k_isostatic=0)
+    assert len(events) == 1 and events[0]["kind"] == b"network_change"
+    assert events[0]["contacts_opened"] == step["contacts_opened"]
+    assert len(events_table([first, step], k_isostatic=None)) == 0  # above: no event
+
+
+def test_a_low_end_below_double_double_resolution_is_refused():
+    floor = resolvable_pressure(3, 64, 1e-10)
+    assert 1e-19 < floor < 1e-15
+    with pytest.raises(ValueError, match=r"P_min=1e-20 is below what double-double"):
+        LadderSettings.from_config(d=3, N=64, seed=0, P_min=1e-20, P_floor=1e-21)
+    with pytest.raises(ValueError, match="P_floor=1e-20"):
+        LadderSettings.from_config(d=3, N=64, seed=0, P_floor=1e-20)
+    # a tighter residual tolerance raises the floor
+    assert resolvable_pressure(3, 64, 1e-12) == pytest.approx(100 * floor)
+    LadderSettings.from_config(d=3, N=64, seed=0, P_min=1e-14, P_floor=1e-15)
