@@ -56,5 +56,16 @@ def goodrich(goodrich_dir):
 
 
 @pytest.fixture(scope="session")
+def packing(goodrich):
+    """``packing(name, i)``: (positions, diameters, box_length) of a reference packing."""
+
+    def load(name: str, index: int):
+        p = goodrich(name, index)
+        return p.positions, p.diameters, p.box_length
+
+    return load
+
+
+@pytest.fixture(scope="session")
 def snakemake_bin() -> Path:
     return BIN / "snakemake"

@@ -20,17 +20,6 @@ from jamming import rigidity as rg
 from jamming.packings.contacts import count_contacts, find_contacts, shrink_to_delta_z, stable_mask
 
 
-@pytest.fixture(scope="module")
-def packing(goodrich):
-    """``packing(name, i)``: (positions, diameters, box_length) of a reference packing."""
-
-    def load(name, index):
-        p = goodrich(name, index)
-        return p.positions, p.diameters, p.box_length
-
-    return load
-
-
 def dense_left_kernel(R):
     """Independent reference: scipy's null_space of R^T."""
     import scipy.linalg

@@ -21,15 +21,6 @@ from jamming.rigidity.ordering import check_dissection, nested_dissection, parti
 FACTORIZATIONS = ["multifrontal", "superlu"]
 
 
-@pytest.fixture(scope="module")
-def packing(goodrich):
-    def load(name, index):
-        p = goodrich(name, index)
-        return p.positions, p.diameters, p.box_length
-
-    return load
-
-
 def network_of(positions, diameters, box):
     """(graph, coords, K, R, d) of a packing's stable contact network."""
     net = rg.contact_network(positions, diameters, box)

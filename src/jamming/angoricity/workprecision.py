@@ -151,9 +151,13 @@ def chart(frame: pd.DataFrame, paths, title: str) -> None:
     axes[0, 0].set_title("precision against cost (labels: samples per step)", fontsize=9)
     axes[1, 0].set_title("bias: histograms flatten every step, the chain adds it up", fontsize=9)
     fig.suptitle(title, fontsize=10)
-    for path in paths:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=150)
+    from jamming.io import atomic_path
+
+    for path in map(Path, paths):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # atomic: a killed job leaves the old chart or none, never half a file
+        with atomic_path(path, suffix=path.suffix) as tmp:
+            fig.savefig(tmp, dpi=150, format=path.suffix.lstrip("."))
     plt.close(fig)
 
 

@@ -1,10 +1,13 @@
 """The constants of one (d, N) with bootstrap errors over whole series, and B(d) over N.
 
 Errors are bootstrap standard deviations over whole series (seeds): the series are the
-independent samples; ladder steps of one series are not. P_c, A and the angoricity curve
-come with the angoricity stage's own bootstrap errors only, so they enter the bootstrap of
-h_f and dz_c as independent Gaussian draws of that size (an approximation: the two
-bootstraps resample the same seeds, so the true errors may be somewhat correlated).
+independent samples; ladder steps of one series are not. P_c and A come with the
+angoricity stage's own bootstrap errors only, so they enter the bootstrap of h_f and dz_c
+as Gaussian draws of that size (an approximation: the two bootstraps resample the same
+seeds, so the true errors may be somewhat correlated). The scaled angoricity curve of the
+entropy match is drawn whole, from the per-series influence the angoricity fit records
+(:mod:`jamming.angoricity.draws`), so that the chain's cumulative errors stay correlated
+along it; with a fit file without them (one series) the curve is taken as exact.
 
 Failed force-volume steps (``SystemData.fv_failed``) are not in the fits; they are
 counted and named in the notes. The force-volume constants are bootstrapped over the
