@@ -10,7 +10,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CORES ?= 2
-SCENES := config.yaml configs/ci.yaml configs/paper.yaml
+SCENES := config.yaml configs/ci.yaml configs/medium.yaml configs/paper.yaml
 SCENE ?= config.yaml
 ifneq ($(filter figures report docs,$(MAKECMDGOALS)),)
 ifeq ($(wildcard $(SCENE)),)

@@ -30,6 +30,7 @@ include: "workflow/rules/localpressure.smk"
 include: "workflow/rules/angoricity.smk"
 include: "workflow/rules/scaling.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/thinning.smk"
 include: "workflow/rules/docs.smk"
 include: "workflow/rules/report.smk"
 

@@ -1,18 +1,31 @@
-# The default scene: small, every figure, minutes on a 2-core laptop (`make figures`).
+# The default scene: every figure with the paper's four dimensions, in <= 15 minutes on a
+# 2-core laptop from a fresh clone (`make figures`; measured: docs/results.md).
 scene: default
 seeds: [0, 1, 2, 3]
 systems:
-  - {d: 2, N: 128}
   - {d: 2, N: 256}
-  - {d: 3, N: 128}
   - {d: 3, N: 256}
+  - {d: 4, N: 256}
+  # d = 5 at N = 144, the smallest N the minimum-image model allows over the whole ladder
+  # with a margin: jamming.constants.smallest_n(5) = 70 checks the box only at the
+  # ladder's start (side > 2 D at 1.03 phi_J), but the diameters grow with P, as
+  # (phi / phi_J)^(1/5); at P_max = 0.316 phi ~ 0.68 (measured at N = 128), so the box
+  # stays wider than 2 D only for N >= 133 (N = 128 stopped at its last step: "box_length
+  # 2.32487 is too small for diameters up to 1.16979"). 144 leaves room up to P ~ 0.39
+  # for the secant's trial steps and the scatter between seeds. The physics needs no
+  # more: Delta Z = 0 falls at P ~ (B N)^-2 ~ 1e-7, above P_min (docs/results.md).
+  - {d: 5, N: 144}
 packing:
   P_start: 1.0e-2
   # 0.316 is the first rung above 0.3 at 20 per decade
   P_max: 3.2e-1
   P_min: 1.0e-8
+  # 20 per decade (the paper: 100): Fig. 3 and the collapse need the decades, not the
+  # density; 150 steps per series from 1e-8 to 0.32.
   n_per_decade: 20
 localpressure:
+  # m = 20 (the paper: 50): A / (d m) depends on m (docs/results.md), and 1000 clusters
+  # per step keep the local pressure a small part of the scene.
   m: 20
   n_clusters: 1000
 forcevolume:
@@ -24,5 +37,13 @@ forcevolume:
   exact_max_delta_z: 6
   n_runs: 3
   n_particles: 400
+rigidity:
+  # The SSS basis only where the force volume uses it (max_delta_z above); the counting
+  # check runs at every step.
+  sss_max_delta_z: 16
 figures:
   main_system: {d: 3, N: 256}
+thinning:
+  # The work-precision tables and charts of the whole workflow (docs/stages/thinning.md)
+  # are part of the default run: a refit per setting, about half a CPU-minute here.
+  in_all: true

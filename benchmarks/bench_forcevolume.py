@@ -103,7 +103,9 @@ def cost(args) -> int:
                     n_contacts=F.shape[0],
                     method=res.method,
                     route=diag.get("route", ""),
-                    n_rows_used=diag.get("rare_event", {}).get("m", diag.get("n_irredundant")),
+                    n_rows_used=diag.get("rare_event", {}).get(
+                        "rows_used", diag.get("n_irredundant")
+                    ),
                     cpu_seconds=cpu,
                     cpu_seconds_reduce=diag.get("seconds_reduce", 0.0),
                     log_V_f=res.log_value,
@@ -154,7 +156,7 @@ def cap_proof(args) -> int:
     curves = sorted(p for p in angoricity.glob("d*/N*.csv") if not p.stem.endswith("_fit"))
     if not rigidity or not curves:
         raise SystemExit(f"{results}: needs rigidity/d*/N*/seed*.h5 and {angoricity}/d*/N*.csv")
-    record = provenance(None, 0, benchmark="forcevolume_cap", config=str(args.config))
+    record = provenance(None, 0, benchmark="forcevolume_cap", scene=str(args.config))
     rows = []
     for cap in args.caps:
         folder = work / f"cap{cap}"
@@ -197,7 +199,7 @@ def cap_proof(args) -> int:
             raise SystemExit(f"jamming scaling failed on {folder}")
         summary = load_summary(folder / "summary.csv").table
         for _, s in summary.iterrows():
-            files = [o for o in outputs if o.parts[-3:-1] == (f"d{s.d}", f"N{s.N}")]
+            files = [o for o in outputs if o.parts[-3:-1] == (f"d{int(s.d)}", f"N{int(s.N)}")]
             tables = [load_forcevolume(o).table for o in files]
             rows.append(
                 dict(

@@ -16,9 +16,10 @@ secant; and the isostatic branch's median Newton iterations) and a chart
 ``DIR/ladder_protocols.png`` (+ ``.pdf``). CPU is ``time.process_time`` per step
 (the compile of the first step is excluded: each protocol runs a warm-up first).
 
-``scale``: per-step costs of finished (or partial: ``<out>.partial/``) series, by kind
-of step (down above the first Delta Z = 0, isostatic below it, up), with the wall
-time and peak memory from a ``/usr/bin/time -v`` log where given:
+``scale``: per-step costs of finished (or partial: ``<out>.partial/``) series, by leg
+(down above the first Delta Z = 0, isostatic below it, up) and decade of P, with the
+wall time and peak memory from a ``/usr/bin/time -v`` log where given, and each
+series extrapolated to a whole one (:mod:`jamming.packings.scale` has the rule):
 ``DIR/ladder_scale.csv``, the numbers the cluster cost model is calibrated from.
 Set NUMBA_NUM_THREADS=1 (the kernels are serial anyway).
 """
@@ -27,17 +28,16 @@ from __future__ import annotations
 
 import argparse
 import platform
-import re
 import sys
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pandas as pd
 
-from jamming.io import partial_dir, provenance, write_csv
+from jamming.io import provenance, write_csv
 from jamming.packings.ladder import LadderSettings, run_ladder
+from jamming.packings.scale import scale_table
 from jamming.packings.series import load_series
 
 STEP_COLUMNS = [
@@ -150,80 +150,6 @@ def protocols_chart(steps: pd.DataFrame, stem: Path) -> None:
     plt.close(fig)
 
 
-def _steps_of(path: Path) -> tuple[pd.DataFrame, dict]:
-    """The step table of a series file, or of its step store if it is not written yet."""
-    if path.exists():
-        series = load_series(path)
-        return series.table, series.attrs
-    rows, attrs = [], {}
-    for step_file in sorted(partial_dir(path).glob("k*.h5")):
-        with h5py.File(step_file, "r") as f:
-            rows.append({key: f.attrs[key] for key in f.attrs if not key.startswith("_")})
-            attrs["N"], attrs["d"] = (int(v) for v in f["positions"].shape)
-    table = pd.DataFrame(rows)
-    return table.sort_values("P").reset_index(drop=True), attrs
-
-
-def _time_log(path: Path | None) -> dict:
-    """Wall seconds, CPU seconds and peak RSS (MB) from a ``/usr/bin/time -v`` log."""
-    if path is None or not path.exists():
-        return {}
-    text = path.read_text()
-    found = {}
-    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", text)
-    if m:
-        found["peak_rss_mb"] = int(m.group(1)) / 1024
-    m = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): ([\d:.]+)", text)
-    if m:
-        parts = [float(v) for v in m.group(1).split(":")]
-        found["wall_s"] = sum(v * 60**i for i, v in enumerate(reversed(parts)))
-    user = re.search(r"User time \(seconds\): ([\d.]+)", text)
-    system = re.search(r"System time \(seconds\): ([\d.]+)", text)
-    if user and system:
-        found["process_cpu_s"] = float(user.group(1)) + float(system.group(1))
-    return found
-
-
-def run_scale(specs: list[str]) -> pd.DataFrame:
-    rows = []
-    for spec in specs:
-        path, _, log = spec.partition(":")
-        table, attrs = _steps_of(Path(path))
-        k_iso = attrs.get("k_isostatic")
-        if k_iso is None:  # a partial series: the first Delta Z = 0 on the way down
-            down = table[table["k"] <= 0].sort_values("k", ascending=False)
-            zero = down[down["delta_z"] == 0]
-            k_iso = int(zero["k"].iloc[0]) if len(zero) else None
-        kind = np.where(table["k"] > 0, "up", np.where(table["k"] == 0, "initial", "down")).astype(
-            object
-        )
-        if k_iso is not None:
-            kind[(table["k"] < k_iso).to_numpy()] = "isostatic"
-        table = table.assign(kind=kind)
-        timing = _time_log(Path(log) if log else None)
-        for name, group in table.groupby("kind"):
-            rows.append(
-                {
-                    "series": Path(path).name,
-                    "d": int(attrs["d"]),
-                    "N": int(attrs["N"]),
-                    "kind": name,
-                    "steps": len(group),
-                    "P_lowest": float(group["P"].min()),
-                    "P_highest": float(group["P"].max()),
-                    "cpu_s_per_step_median": float(group["cpu_seconds"].median()),
-                    "cpu_s_per_step_mean": float(group["cpu_seconds"].mean()),
-                    "cpu_s_total": float(group["cpu_seconds"].sum()),
-                    "newton_per_step_median": float(group["newton_iterations"].median()),
-                    "factorizations_per_step_mean": float(group["factorizations"].mean()),
-                    "fallback_steps": int((group["fire_fallback"] > 0).sum()),
-                    "complete": bool(attrs.get("complete", False)),
-                    **timing,
-                }
-            )
-    return pd.DataFrame(rows)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -250,7 +176,8 @@ def main(argv=None) -> int:
         protocols_chart(steps, args.out / "ladder_protocols")
         print(summary.to_string())
     else:
-        frame = run_scale(args.series)
+        specs = [(path, log or None) for path, _, log in (s.partition(":") for s in args.series)]
+        frame = scale_table(specs)
         write_csv(args.out / "ladder_scale.csv", frame, "benchmark", record)
         print(frame.to_string())
     return 0

@@ -171,22 +171,29 @@ def _packing_cones(rigidity: Path, dz_lo: int, dz_hi: int, per_dz: int):
 
 # ----------------------------------------------------------------------- part: speed
 
-# (label, options of force_volume, repeats in full mode). "old default" is the stage
-# before issue 15: LP reduction first, every run adapting its own schedule, N = 1000,
-# R = 4; "old, no reduction" isolates the estimator's share of it.
-OLD = dict(n_particles=1000, n_runs=4, pilot=False, reduce_max_dim=10**6, max_moves=50)
-# the stage's settings since issue 15: the last row (the schema's 250 particles, 4 runs,
-# and the estimator's max_moves = 100)
+# (label, options of force_volume, repeats in full mode, largest Delta Z). "old default"
+# is the stage before issue 15: LP reduction first, every run adapting its own schedule,
+# N = 1000, R = 4 (about 10 CPU minutes per packing at Delta Z = 99, 90 % of it the
+# reduction: --old-default adds it); "old, no reduction" is its estimator alone, the
+# baseline of the ratio cpu_over_old (up to --baseline-dz-max). "no subset" is the pilot
+# estimator on every row with the analytic arc (the stage at the start of this round);
+# "analytic" moves on the row subset with the analytic arc; the others are the defaults
+# (row subset within 3.5 EP standard deviations, constraints by shrinkage, pilot 0.3 N).
+# "reference" adds long runs to the pooled reference.
+OLD = dict(
+    n_particles=1000, n_runs=4, pilot=False, max_moves=50, row_margin=None, analytic_arc=True
+)
+NO_SUBSET = dict(row_margin=None, analytic_arc=True, pilot_fraction=0.5)
 SPEED_SETTINGS = [
-    ("old default", OLD, 1),
-    ("old, no reduction", {**OLD, "reduce_max_dim": 0}, 1),
-    ("N1000 R4", dict(n_particles=1000, n_runs=4, max_moves=50), 1),
-    ("N250 R4", dict(n_particles=250, n_runs=4, max_moves=50), 3),
-    ("N250 R2", dict(n_particles=250, n_runs=2, max_moves=50), 3),
-    ("N200 R3", dict(n_particles=200, n_runs=3, max_moves=50), 3),
-    ("N150 R4", dict(n_particles=150, n_runs=4, max_moves=50), 3),
-    ("N250 R4 mm100", dict(n_particles=250, n_runs=4, max_moves=100), 3),
+    ("old, no reduction", {**OLD, "reduce_max_dim": 0}, 1, None),
+    ("no subset N250 R4", dict(n_particles=250, n_runs=4, max_moves=100, **NO_SUBSET), 1, 100),
+    ("analytic N250 R4", dict(n_particles=250, n_runs=4, max_moves=100, analytic_arc=True), 1, 100),
+    ("stage N250 R4", dict(n_particles=250, n_runs=4, max_moves=100), 1, None),
+    ("N250 R2", dict(n_particles=250, n_runs=2, max_moves=100), 3, None),
+    ("N150 R4", dict(n_particles=150, n_runs=4, max_moves=100), 3, None),
+    ("reference N1000 R4", dict(n_particles=1000, n_runs=4, max_moves=100), 1, None),
 ]
+OLD_DEFAULT = ("old default", {**OLD, "reduce_max_dim": 10**6}, 1, None)
 
 
 def part_speed(args):
@@ -195,6 +202,14 @@ def part_speed(args):
     from jamming.rigidity import load_rigidity
 
     out = Path(args.out)
+    if args.from_runs:
+        # the summary again from the per-estimate table of an earlier run (no timing)
+        from jamming.io import read_csv
+
+        frame, header = read_csv(out / "rare_event_speed_runs.csv", "benchmark")
+        record = {k: v for k, v in header.items() if k not in ("jamming_kind", "rows")}
+        print(_speed_tables(frame.to_dict("records"), out, record).to_string(index=False))
+        return
     series = load_rigidity(args.rigidity)
     table = series.table
     table = table[table["has_sss"] & (table["delta_z"] >= args.dz_lo)]
@@ -210,13 +225,16 @@ def part_speed(args):
         None, 1, benchmark="rare_event_speed", quick=bool(args.quick), rigidity=str(args.rigidity)
     )
     rows = []
+    settings = ([OLD_DEFAULT] if args.old_default else []) + SPEED_SETTINGS
     for k_step, dz in steps:
         F = series.sss(k_step)
-        for label, options, repeats in SPEED_SETTINGS:
+        for label, options, repeats, dz_max in settings:
+            if dz_max is not None and dz > dz_max:
+                continue
             if args.quick and options["n_particles"] * options["n_runs"] > 600:
                 continue  # minutes each: the full run measures the baseline
             for rep in range(1 if args.quick else repeats):
-                if label == "old default" and dz > args.baseline_dz_max:
+                if label.startswith("old") and dz > args.baseline_dz_max:
                     continue
                 t = time.process_time()
                 res = force_volume(F, method="rare_event", rng=[dz, rep], **options)
@@ -233,6 +251,9 @@ def part_speed(args):
                         n_runs=options["n_runs"],
                         max_moves=options["max_moves"],
                         pilot=options.get("pilot", True),
+                        row_margin=options.get("row_margin", 3.5),
+                        analytic_arc=options.get("analytic_arc", False),
+                        rows_used=re_diag.get("rows_used"),
                         repeat=rep,
                         log_V=res.log_value,
                         log_V_err=res.log_stderr,
@@ -289,6 +310,9 @@ def _speed_tables(rows, out, record):
         ref_err.append(math.sqrt(s2))
     df["log_V_ref"], df["log_V_ref_err"] = ref, ref_err
     df["error"] = df["log_V"] - df["log_V_ref"]
+    # an honest error bar has |error| / stated of order 1 (the reference's own error
+    # added in quadrature)
+    df["z"] = df["error"] / np.hypot(df["log_V_err"], df["log_V_ref_err"])
     write_csv(out / "rare_event_speed_runs.csv", df, "benchmark", record)
     summary = (
         df.groupby("setting", sort=False)
@@ -303,16 +327,23 @@ def _speed_tables(rows, out, record):
             rms_error=("error", lambda e: float(np.sqrt(np.nanmean(np.square(e))))),
             mean_error=("error", "mean"),
             stated_err_median=("log_V_err", "median"),
+            ref_err_median=("log_V_ref_err", "median"),
+            z_rms=("z", lambda z: float(np.sqrt(np.nanmean(np.square(z))))),
             sweeps_median=("sweeps", "median"),
+            rows_used_median=("rows_used", "median"),
+            m_median=("m", "median"),
         )
         .reset_index()
     )
-    base = summary.loc[summary.setting == "old default", "cpu_seconds_median"]
-    if base.empty:
-        base = summary.loc[summary.setting == "old, no reduction", "cpu_seconds_median"]
-    summary["cpu_over_old"] = (
-        summary["cpu_seconds_median"] / float(base.iloc[0]) if len(base) else np.nan
+    # the ratio to the baseline packing by packing (the baseline runs only on some)
+    base_label = "old default" if (df.setting == "old default").any() else "old, no reduction"
+    base = df[df.setting == base_label].groupby("packing")["cpu_seconds"].median()
+    per = df[df.packing.isin(base.index)].groupby(["setting", "packing"])["cpu_seconds"].median()
+    ratio = (per / base.reindex(per.index.get_level_values("packing")).to_numpy()).groupby(
+        "setting"
     )
+    summary["cpu_over_old"] = summary["setting"].map(ratio.median())
+    summary["baseline"] = base_label
     write_csv(out / "rare_event_speed.csv", summary, "benchmark", record)
     return summary
 
@@ -469,6 +500,16 @@ def main(argv=None):
         default=REPO / "results" / "rigidity",
         help="offset: folder of rigidity series (Delta Z = 2..7 is used); speed: one rigidity"
         " series file with SSS bases at Delta Z ~ 100",
+    )
+    ap.add_argument(
+        "--old-default",
+        action="store_true",
+        help="speed: also the stage before issue 15 with its LP reduction (minutes per packing)",
+    )
+    ap.add_argument(
+        "--from-runs",
+        action="store_true",
+        help="speed: rewrite the summary from DIR/rare_event_speed_runs.csv (no timing)",
     )
     ap.add_argument("--dz-lo", type=int, default=70, help="speed: smallest Delta Z")
     ap.add_argument("--dz-hi", type=int, default=120, help="speed: largest Delta Z")

@@ -42,7 +42,9 @@ forcevolume:
   n_runs: 4
   n_particles: 250
 rigidity:
-  sss_max_delta_z: 100
+  # The SSS basis only where the force volume uses it (max_delta_z above); the Delta Z
+  # counting runs at every step.
+  sss_max_delta_z: 40
 angoricity:
   fit_P_max: 1.0e-1
   n_bootstrap: 1000

@@ -122,7 +122,8 @@ def test_a_huge_number_of_clusters_is_refused_before_sampling(tmp_path, capsys, 
 
 
 def test_a_fake_file_of_the_right_kind_gives_one_line(tmp_path):
-    """An HDF5 file tagged packings_series but holding nothing: today a KeyError traceback."""
+    """An HDF5 file tagged packings_series but holding nothing: one line naming the file and
+    what is missing (once a KeyError traceback)."""
     import h5py
 
     fake = tmp_path / "fake.h5"
@@ -130,7 +131,8 @@ def test_a_fake_file_of_the_right_kind_gives_one_line(tmp_path):
         f.attrs["jamming_kind"] = "packings_series"
     out = tmp_path / "r.h5"
     line = one_line_error(run("rigidity", fake, out), "rigidity")
-    assert "KeyError" in line and "an input file lacks a field" in line
+    assert str(fake) in line and "'table' doesn't exist" in line
+    assert "not a packings series" in line
     assert not out.exists()
 
 
@@ -172,12 +174,13 @@ def test_coincident_particles_give_one_line(tmp_path):
     packings = packings_file(tmp_path / "p.h5", positions, diameters, box)
     out = tmp_path / "r.h5"
     result = run("rigidity", packings, out, timeout=300)
-    # (the stage's own RuntimeWarnings of 0/0 may come first: its validation does not yet
-    # refuse coincident particles)
+    # refused by the packing's validation, before any linear algebra
     assert result.returncode == 2 and "Traceback" not in result.stderr
-    last = result.stderr.strip().splitlines()[-1]
-    assert last.startswith("jamming rigidity: error: LinAlgError: ")
-    assert "coincident particles" in last
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("jamming rigidity: error: particles 0 and 1 coincide")
+    assert "expected distinct positions" in lines[0]
+    assert not out.exists()
     assert not out.exists()
 
 

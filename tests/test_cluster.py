@@ -10,7 +10,10 @@
   ladder job with scancel, reruns, and shows that the checkpointed steps were kept (not
   recomputed) and that the result equals an uninterrupted run. Skipped with the reason
   where no cluster can be started (not root, no apt-get and no SLURM).
-- The cost model of jamming.cluster (step counts, scaling with N, d and attempt).
+- ``test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints`` (marker
+  ``cluster``): the 24 h limit scaled down to one minute; a ladder that needs more ends
+  through the profile's retries, resuming from its step store.
+- The cost model itself: tests/test_cluster_cost.py.
 """
 
 from __future__ import annotations
@@ -34,7 +37,6 @@ import pytest
 import yaml
 
 from jamming import cluster
-from jamming.config import load_scene
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -142,76 +144,6 @@ def test_slurm_profile_is_opt_in():
     # Account and partition are the user's, never the repository's.
     text = json.dumps(profile)
     assert "slurm_account" not in text and "slurm_partition" not in text
-
-
-# --- the cost model --------------------------------------------------------------------
-
-PAPER = load_scene(REPO / "configs/paper.yaml")
-
-
-def test_ladder_steps_follow_delta_z_scaling():
-    packing = {"P_max": 1.0, "n_per_decade": 100, "P_floor": 1e-12}
-    # Delta Z = B N sqrt(P) = 1 at P = (B N)^-2: d = 3, N = 256 -> 4.24e-7, 6.37 decades.
-    assert cluster.lowest_pressure(3, 256, packing) == pytest.approx((6.0 * 256) ** -2)
-    assert cluster.ladder_steps(3, 256, packing) == math.ceil(100 * 2 * math.log10(6.0 * 256)) + 1
-    # Each 4x in N adds 2 log10(4) decades below; the steps with Delta Z <= 100 do not
-    # depend on N or d (Delta Z from 1 to 101 is 2 log10(101) decades).
-    assert cluster.ladder_steps(3, 1024, packing) - cluster.ladder_steps(3, 256, packing) in (
-        120,
-        121,
-        122,
-    )
-    for d, n in [(2, 256), (3, 4096), (5, 1024)]:
-        assert (
-            cluster.small_delta_z_steps(d, n, packing, 100)
-            == math.ceil(100 * 2 * math.log10(101)) + 1
-        )
-    # P_floor wins when it is above the isostatic end.
-    assert cluster.lowest_pressure(2, 4096, {**packing, "P_floor": 1e-3}) == 1e-3
-
-
-def test_requests_grow_with_size_and_attempt_and_respect_the_cap(monkeypatch):
-    for stage in ("packings", "rigidity", "forcevolume", "localpressure"):
-        small = cluster.estimated_minutes(stage, 2, 256, PAPER)
-        assert cluster.estimated_minutes(stage, 2, 1024, PAPER) > small
-        assert cluster.estimated_minutes(stage, 5, 256, PAPER) > small
-        assert cluster.mem_mb(stage, 5, 4096) > cluster.mem_mb(stage, 2, 256)
-        assert cluster.mem_mb(stage, 3, 256, attempt=2) == pytest.approx(
-            1.5 * cluster.mem_mb(stage, 3, 256), abs=1
-        )
-    first = cluster.runtime_minutes("packings", 2, 256, PAPER)
-    assert first == math.ceil(
-        cluster.STARTUP_MINUTES
-        + cluster.SAFETY * cluster.estimated_minutes("packings", 2, 256, PAPER)
-    )
-    assert cluster.runtime_minutes("packings", 2, 256, PAPER, attempt=2) in (
-        2 * first - 1,
-        2 * first,
-    )
-    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == cluster.DEFAULT_MAX_RUNTIME_MIN
-    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "2880")
-    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == 2880
-
-
-def test_bad_input_is_refused_with_the_value(monkeypatch):
-    with pytest.raises(ValueError, match="stage='packing'"):
-        cluster.mem_mb("packing", 3, 256)
-    with pytest.raises(ValueError, match="attempt=0"):
-        cluster.runtime_minutes("packings", 3, 256, PAPER, attempt=0)
-    with pytest.raises(ValueError, match="N=1"):
-        cluster.mem_mb("packings", 3, 1)
-    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "a day")
-    with pytest.raises(ValueError, match="JAMMING_MAX_RUNTIME_MIN='a day'"):
-        cluster.max_runtime_minutes()
-
-
-def test_scene_estimate_counts_jobs():
-    est = cluster.scene_estimate(PAPER)
-    n_series = len(PAPER["systems"]) * len(PAPER["seeds"])
-    assert est["packings"]["jobs"] == n_series == 240
-    assert est["angoricity"]["jobs"] == len(PAPER["systems"])
-    assert est["scaling"]["jobs"] == est["figures"]["jobs"] == 1
-    assert all(v["core_hours"] > 0 for v in est.values())
 
 
 # --- comparing two results trees by their numbers -------------------------------------
@@ -547,3 +479,70 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
     assert n_steps > len(kept)
     diffs = _file_differences(reference / target, remote / target)
     assert not diffs, "resumed ladder differs from the uninterrupted one:\n" + "\n".join(diffs[:40])
+
+
+# --- the slowest job through its checkpoints, on a real cluster ------------------------
+
+
+@pytest.mark.cluster
+@pytest.mark.workflow
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=False,
+    reason="jamming.io.StepStore.discard is not atomic: a job killed at its limit while it"
+    " removes its finished step store (after writing the output, which Snakemake then"
+    " deletes) leaves steps without settings.json, and the retry refuses to resume"
+    " (seen 2026-12-15 on the one-node cluster, attempt 3 of this test)",
+)
+def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path):
+    """The 24 h limit scaled down to SLURM's smallest, one minute: a ladder job that needs
+    more is killed at its limit (TIMEOUT), resubmitted by the profile's retries, resumes
+    from its step store each time, and ends with the series of an uninterrupted run."""
+    state, env = _start_cluster()
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
+    try:
+        _check_walltime_resume(tmp_path, env)
+    finally:
+        _stop_cluster(state)
+
+
+def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
+    scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
+    scene["seeds"] = [0]
+    scene["systems"] = [{"d": 3, "N": 32}]
+    # ~3500 small steps (each writes its checkpoint): over a minute here
+    scene["packing"]["n_per_decade"] = 1000
+    config = tmp_path / "walltime.yaml"
+    config.write_text(yaml.safe_dump(scene))
+    target = "results/packings/d3/N32/seed0.h5"
+    reference, remote = tmp_path / "walltime_local", tmp_path / "walltime_slurm"
+    reference.mkdir()
+    remote.mkdir()
+    run = _snakemake(reference, env, config, target, slurm=False, timeout=2 * RUN_TIMEOUT)
+    assert run.returncode == 0, "uninterrupted local ladder failed\n" + _tail(run)
+    with h5py.File(reference / target) as f:
+        wall = float(np.sum(f["table"]["seconds"]))  # SLURM limits wall time
+    assert wall > 60, f"the ladder took {wall:.0f} s: too short to outlast a 1-minute limit"
+    retries = int(math.ceil(wall / 20)) + 2  # each attempt keeps at least ~20 s of steps
+    run = _snakemake(
+        remote,
+        env,
+        config,
+        target,
+        "--set-resources",
+        "packings:runtime=1",
+        "--retries",
+        str(retries),
+        slurm=True,
+        timeout=4 * RUN_TIMEOUT,
+    )
+    text = run.stdout + run.stderr
+    assert run.returncode == 0, "the ladder did not end through its retries\n" + _tail(run)
+    states = [j[1] for j in _slurm_jobs(env) if "rule_packings" in j[2]]
+    assert states.count("TIMEOUT") >= 1 and len(states) >= 2, (states, text[-3000:])
+    log = (remote / "logs/packings/d3/N32/seed0.log").read_text()
+    assert re.search(r"resuming from \d+ checkpointed steps", log), log[:2000]
+    diffs = _file_differences(reference / target, remote / target)
+    assert not diffs, "the resumed ladder differs from the uninterrupted one:\n" + "\n".join(
+        diffs[:40]
+    )

@@ -118,10 +118,13 @@ def test_a_scene_whose_jobs_cannot_fit_in_memory_is_refused_by_key(monkeypatch):
     from jamming.cluster import BASE_MEMORY_MB, MB, format_mb, ladder_steps
     from jamming.config import section_defaults
 
-    steps = ladder_steps(3, 64, section_defaults("packing"))
+    # the system with the longest expected ladder (the first of equals)
+    systems = [(s["d"], s["N"]) for s in BASE["systems"]]
+    d, n = max(systems, key=lambda s: ladder_steps(*s, section_defaults("packing")))
+    steps = ladder_steps(d, n, section_defaults("packing"))
     need = format_mb(BASE_MEMORY_MB + 8 * 10**9 * steps * 4 / MB)
     assert text.startswith(
-        f"config key 'localpressure.n_clusters': one angoricity job of (d=3, N=64) needs at"
+        f"config key 'localpressure.n_clusters': one angoricity job of (d={d}, N={n}) needs at"
         f" least {need} of memory, more than the 15.6 GB available (JAMMING_MAX_MEMORY_MB=16000)"
     )
     with pytest.raises(ConfigError, match="config key 'forcevolume.n_particles'"):

@@ -178,3 +178,43 @@ def test_a_low_end_below_double_double_resolution_is_refused():
     # a tighter residual tolerance raises the floor
     assert resolvable_pressure(3, 64, 1e-12) == pytest.approx(100 * floor)
     LadderSettings.from_config(d=3, N=64, seed=0, P_min=1e-14, P_floor=1e-15)
+
+
+def test_a_rattler_the_prediction_pushes_into_others_is_put_just_out_of_contact():
+    """The predictor moves a rattler out of the particles it was pushed into (to
+    r = s (1 + clearance), the minimum-norm move; two rattlers in contact share it);
+    rattlers not pushed and stable particles stay where they are."""
+    from jamming.packings.continuation import _clear_rattlers
+    from jamming.packings.precise import pair_geometry
+
+    box = 10.0
+    diameters = np.ones(5)
+    # overlaps ~1e-6 as on the isostatic branch (the move is first order in them)
+    hi = np.array([[5.0, 5.0], [6.0 - 2e-6, 5.0], [5.0, 6.0 - 1e-6], [2.0, 2.0], [8.0, 8.0]])
+    lo = np.zeros_like(hi)
+    rattler = np.array([True, False, False, True, False])  # 0 overlaps 1 and 2; 3 nothing
+    clearance = 1e-8
+    new_hi, new_lo = _clear_rattlers(hi, lo, diameters, box, rattler, 0.1, clearance)
+    moved = (new_hi - hi) + (new_lo - lo)
+    assert np.all(moved[~rattler] == 0) and np.all(moved[3] == 0)
+    pairs = np.array([[0, 1], [0, 2]])
+    overlap, _, _ = pair_geometry(new_hi, new_lo, diameters, box, pairs)
+    assert overlap == pytest.approx([-clearance, -clearance], abs=1e-11)
+    # the minimum-norm move out of two contacts along x and y
+    assert moved[0] == pytest.approx([-(2e-6 + clearance), -(1e-6 + clearance)], abs=1e-11)
+    # a single contact across the periodic boundary: moved along its normal only
+    hi2 = np.array([[0.5, 2.0], [9.5 + 1e-6, 2.0], [5.0, 5.0]])
+    r2 = np.array([True, False, False])
+    new2, lo2 = _clear_rattlers(hi2, np.zeros_like(hi2), np.ones(3), box, r2, 0.1, 0.0)
+    step = (new2 - hi2) + lo2
+    assert step[0] == pytest.approx([1e-6, 0.0], abs=1e-12)
+    # two rattlers in contact: each moves half of the gap, apart along their normal
+    hi3 = np.array([[3.0, 3.0], [4.0 - 2e-6, 3.0], [7.0, 7.0]])
+    r3 = np.array([True, True, False])
+    new3, lo3 = _clear_rattlers(hi3, np.zeros_like(hi3), np.ones(3), box, r3, 0.1, 1e-8)
+    step3 = (new3 - hi3) + lo3
+    assert step3[0] == pytest.approx([-(1e-6 + 0.5e-8), 0.0], abs=1e-12)
+    assert step3[1] == pytest.approx([1e-6 + 0.5e-8, 0.0], abs=1e-12)
+    # nothing to clear: the packing comes back as it was
+    same_hi, same_lo = _clear_rattlers(hi2, lo2 * 0, np.ones(3) * 0.5, box, r2, 0.1, 0.0)
+    assert np.array_equal(same_hi, hi2) and np.all(same_lo == 0)

@@ -460,3 +460,11 @@ def test_saved_figures_carry_provenance(tmp_path):
     assert record["package_version"] == __version__
     assert record["config_hash"] == "cafe" and record["seed"] == "3"
     assert b"cafe" in pdf.read_bytes()
+
+
+def test_legend_labels_are_integers_when_the_table_holds_floats():
+    """A summary read with pandas may give d and N as floats: "d=2", never "d=2.0"."""
+    from jamming.figures.style import legend_handles
+
+    labels = [h.get_label() for h in legend_handles([(2.0, 256.0), (5.0, 144.0)])]
+    assert labels == ["$d=2$", "$d=5$", "$N=144$", "$N=256$"]

@@ -216,10 +216,13 @@ def test_empty_and_trivial_cones():
         res = solid_angle(rows, method=method)
         assert res.value == 0.0 and res.log_value == -np.inf
         assert res.diagnostics["empty_interior"] is True
-    whole = solid_angle(np.zeros((3, 5)))  # zero rows are dropped: no constraint at all
+    # zero rows are refused by default; zero_tol=0 drops them: no constraint at all
+    with pytest.raises(ValueError, match="row 0 of C is zero"):
+        solid_angle(np.zeros((3, 5)))
+    whole = solid_angle(np.zeros((3, 5)), zero_tol=0.0)
     assert whole.value == pytest.approx(math.exp(log_sphere_area(5)))
     assert whole.diagnostics["n_zero_rows"] == 3
-    with_zero = solid_angle(np.vstack([np.eye(3), np.zeros((2, 3))]))
+    with_zero = solid_angle(np.vstack([np.eye(3), np.zeros((2, 3))]), zero_tol=0.0)
     assert (
         with_zero.value == pytest.approx(4 * math.pi / 8)
         and with_zero.diagnostics["n_zero_rows"] == 2

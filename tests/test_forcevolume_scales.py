@@ -64,16 +64,51 @@ def test_non_finite_rows_are_refused_by_row():
         rows[1, 2] = bad
         with pytest.raises(ValueError, match=r"NaN or infinite entries .*row 1"):
             solid_angle(rows)
+    # one line, counting the bad rows
+    with pytest.raises(
+        ValueError, match=r"^C contains NaN or infinite entries \(2 rows, the first is row 0\)"
+    ):
+        solid_angle(np.vstack([[np.inf, 0.0, 0.0], np.eye(3), [np.nan, 1.0, 1.0]]))
     with pytest.raises(ValueError, match="zero_tol"):
         solid_angle(np.eye(3), zero_tol=-1.0)
     with pytest.raises(ValueError, match="zero_tol"):
         solid_angle(np.eye(3), zero_tol=math.nan)
 
 
-def test_exactly_zero_rows_are_dropped_and_counted():
+def test_exactly_zero_rows_are_refused_or_dropped_on_request():
+    rows = np.vstack([np.eye(3), np.zeros((2, 3))])
+    with pytest.raises(ValueError, match=r"^row 3 of C is zero \(2 zero rows\)") as info:
+        solid_angle(rows)
+    assert "\n" not in str(info.value)
+    # a denormal row is not zero: it is the constraint x_0 >= 0
+    tiny = np.vstack([np.eye(3), [5e-324, 0.0, 0.0]])
+    assert solid_angle(tiny).value == pytest.approx(OCTANT, rel=1e-12)
     # 0 . x >= 0 holds everywhere: dropping the row is exact, not an approximation
-    res = solid_angle(np.vstack([np.eye(3), np.zeros((2, 3))]))
+    res = solid_angle(rows, zero_tol=0.0)
     assert res.value == pytest.approx(OCTANT) and res.diagnostics["n_zero_rows"] == 2
+
+
+@pytest.mark.parametrize("d", [2, 3, 4, 5, 6, 7])
+@pytest.mark.parametrize("scale", [1e154, 1e300, 1e-300, 1e-13])
+def test_scaled_orthant_is_one_over_two_to_the_d_of_the_sphere(d, scale):
+    # one row scaled (the others of norm 1), then every row scaled: the orthant either way
+    truth = log_sphere_area(d) - d * math.log(2.0)
+    one = np.eye(d)
+    one[d // 2] *= scale
+    res = solid_angle(one, method="exact")
+    assert res.log_value == pytest.approx(truth, abs=1e-10)
+    assert res.diagnostics["n_zero_rows"] == 0 and res.diagnostics["k"] == d
+    every = solid_angle(np.eye(d) * scale, method="exact")
+    assert every.log_value == pytest.approx(truth, abs=1e-10)
+
+
+@pytest.mark.parametrize("scale", [1e-13, 1e-300, 1e300])
+def test_a_scaled_row_of_a_wedge_keeps_its_angle(scale):
+    # the wedge between the normals (1, 0) and (cos a, sin a) has angle pi - a, in 2-D
+    for a in (0.3, 1.0, math.pi / 2, 2.5):
+        rows = np.array([[1.0, 0.0], [math.cos(a), math.sin(a)]])
+        rows[1] *= scale
+        assert solid_angle(rows).value == pytest.approx(math.pi - a, rel=1e-12)
 
 
 def test_force_volume_drops_rounding_noise_rows_that_solid_angle_keeps():

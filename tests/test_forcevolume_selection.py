@@ -2,7 +2,9 @@
 
 The figures need V_f at each Delta Z over series, not every rung of one series
 (docs/stages/forcevolume.md): with a cap c, at most c steps of each Delta Z are computed,
-evenly spread in ln P; the others are not rows of the file (they are not failures).
+evenly spread in ln P; the others are not rows of the file (they are not failures) and
+are named in its ``selection`` header line, while a selected step that fails is a row with
+NaN values and a note.
 """
 
 from __future__ import annotations
@@ -81,7 +83,14 @@ def test_series_computes_only_the_selected_steps(tmp_path):
     table = result.table
     assert table["k"].tolist() == [-20, -9, -5]
     assert table["converged"].all() and np.isfinite(table["log_V_f"]).all()
-    assert load_forcevolume(tmp_path / "a.csv").attrs["settings"]["max_per_delta_z"] == 2
+    attrs = load_forcevolume(tmp_path / "a.csv").attrs
+    assert attrs["settings"]["max_per_delta_z"] == 2
+    assert attrs["selection"] == {
+        "n_in_range": 8,
+        "n_selected": 3,
+        "skipped_by_cap": [-10, -8, -7, -6, -4],
+    }
+    assert "selection" not in attrs["provenance"]
     # the selected rows are those of an uncapped run (one random stream per step)
     every = SeriesSettings.from_config(max_delta_z=5, max_per_delta_z=0, seed=3)
     full = forcevolume_series(_steps([]), tmp_path / "b.csv", {}, every, ATTRS).table
@@ -90,6 +99,45 @@ def test_series_computes_only_the_selected_steps(tmp_path):
     pd.testing.assert_frame_equal(
         full[full.k.isin(table.k)][cols].reset_index(drop=True), table[cols], check_exact=True
     )
+
+
+def test_failed_and_skipped_steps_are_told_apart(tmp_path):
+    # step -5 is selected but has no SSS basis: a row with NaN and a note; the steps the
+    # cap leaves out are no rows and are listed in the header
+    steps = [s if s[0] != -5 else (*s[:4], lambda: None) for s in _steps([])]
+    settings = SeriesSettings.from_config(max_delta_z=5, max_per_delta_z=2, seed=3)
+    result = forcevolume_series(steps, tmp_path / "a.csv", {}, settings, ATTRS)
+    failed = result.table[result.table.k == -5].iloc[0]
+    assert not failed["converged"] and math.isnan(failed["log_V_f"])
+    assert "no SSS basis" in failed["note"]
+    skipped = result.attrs["selection"]["skipped_by_cap"]
+    assert -5 not in skipped and set(skipped).isdisjoint(result.table.k)
+    assert len(result.table) + len(skipped) == result.attrs["selection"]["n_in_range"]
+    # without a cap nothing is skipped
+    every = SeriesSettings.from_config(max_delta_z=5, max_per_delta_z=0, seed=3)
+    full = forcevolume_series(_steps([]), tmp_path / "b.csv", {}, every, ATTRS)
+    assert full.attrs["selection"]["skipped_by_cap"] == []
+
+
+def test_a_resumed_run_computes_the_same_steps(tmp_path):
+    out = tmp_path / "a.csv"
+    settings = SeriesSettings.from_config(max_delta_z=5, max_per_delta_z=2, seed=3)
+
+    def kill():
+        raise KeyboardInterrupt
+
+    interrupted = [s if s[0] != -5 else (*s[:4], kill) for s in _steps([])]
+    with pytest.raises(KeyboardInterrupt):
+        forcevolume_series(interrupted, out, {}, settings, ATTRS)
+    read = []
+    resumed = forcevolume_series(_steps(read), out, {}, settings, ATTRS)
+    # step -9 was saved before the kill: only -5 and the Delta Z = 0 step after it are
+    # computed, and no step the cap left out
+    assert read == [-5, -20]
+    whole = forcevolume_series(_steps([]), tmp_path / "b.csv", {}, settings, ATTRS)
+    cols = [c for c in fv.COLUMNS if c != "seconds"]
+    pd.testing.assert_frame_equal(resumed.table[cols], whole.table[cols], check_exact=True)
+    assert resumed.attrs["selection"] == whole.attrs["selection"]
 
 
 def test_another_cap_is_refused_on_resume(tmp_path):
@@ -101,7 +149,7 @@ def test_another_cap_is_refused_on_resume(tmp_path):
     def kill():
         raise KeyboardInterrupt
 
-    # killed while computing step -5: step -9 and the Delta Z = 0 step are saved
+    # killed while computing step -5: step -9 is saved
     interrupted = [s if s[0] != -5 else (*s[:4], kill) for s in _steps([])]
     with pytest.raises(KeyboardInterrupt):
         forcevolume_series(interrupted, out, {}, settings, ATTRS)

@@ -229,7 +229,8 @@ def test_killed_subprocess_resumes_to_same_numbers(tmp_path):
         args + ["--out", str(killed)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     folder = partial_dir(killed)
-    deadline = time.time() + 120
+    # generous: on a loaded machine the subprocess's Numba compile alone can take minutes
+    deadline = time.time() + 600
     while time.time() < deadline and len(list(folder.glob("k*.h5"))) < 3 and proc.poll() is None:
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
@@ -439,6 +440,41 @@ def test_failed_trial_minimisation_is_a_bound_not_the_end(monkeypatch, test_data
     assert [j for _, j in trials[:2]] == [None, None] and trials[-1][1]
     assert trials[1][0] == pytest.approx(0.5 * (trials[0][0] + previous["phi"]), rel=1e-12)
     assert step["fire_iterations"] >= 14
+
+
+@pytest.mark.parametrize("residual", [3.8e-10, 1.0])
+def test_a_trial_that_stalls_in_newton_is_no_bound_on_the_branch(monkeypatch, test_data, residual):
+    """Regression (d=3, N=1024, seed=0, k=-379 of the continuation's path): every other
+    trial's Newton polish stalled at a residual of 3.8e-10 (> 1e-10, a contact at r = s
+    flickering); each counted as unjammed, three bases "ended" and the way down stopped
+    at Delta Z = 7 with nothing to re-jam. A jammed trial that stalls near the tolerance
+    now only halves the step; one that fails far from it (FIRE crawling at a branch's
+    end) still bounds phi, and three such bases end the branch."""
+    settings = settings_of(**SEED3)
+    previous, before = _stored_step(test_data, "ladder_d2_N256_seed3_k-10.npz")
+    trials = []
+    original = secant.minimize
+
+    def every_other_stalls(positions, diameters, box_length, *args, **kwargs):
+        phi = packing_fraction(diameters, box_length, len(positions[0]))
+        if len(trials) < 6 and len(trials) % 2 == 0:
+            trials.append((phi, None))
+            raise MinimizationError("injected", residual, fire_iterations=7, newton_iterations=3)
+        result = original(positions, diameters, box_length, *args, **kwargs)
+        trials.append((phi, result.jammed))
+        return result
+
+    monkeypatch.setattr(secant, "minimize", every_other_stalls)
+    if residual < secant.STALLED_POLISH:
+        step = ladder.next_step(settings, previous, before, -11)
+        assert abs(step["P"] / settings.pressure(-11) - 1) <= settings.P_tolerance
+        assert step["residual"] <= settings.residual_tolerance
+        assert step["rejams"] == 0 and step["adjustments"] == len(trials) >= 4
+        # a stalled trial halves the step towards its base and bounds nothing
+        assert trials[1][0] == pytest.approx(0.5 * (trials[0][0] + previous["phi"]), rel=1e-12)
+    else:
+        with pytest.raises(ladder.UnjammedError, match="did not minimise"):
+            ladder.next_step(settings, previous, before, -11)
 
 
 SEED2 = dict(d=2, N=128, seed=2, P_start=1e-2, P_max=1e-1, n_per_decade=20)

@@ -95,7 +95,7 @@ def test_log_p_is_log_mean_of_runs_and_fields():
 def test_the_pilot_fixes_the_schedule_of_every_run():
     res = log_cone_probability(weyl_a(8)[0], 4, n_particles=300, n_runs=3)
     pilot = res.diagnostics["pilot"]
-    assert pilot["n_particles"] == 150 and pilot["converged"]
+    assert pilot["n_particles"] == 100 and pilot["converged"]  # 0.3 N, at least 100
     runs = res.diagnostics["runs"]
     for run in runs:
         assert run["betas"] == runs[0]["betas"] and run["c"] == runs[0]["c"]
@@ -107,6 +107,29 @@ def test_the_pilot_fixes_the_schedule_of_every_run():
     free = log_cone_probability(weyl_a(8)[0], 4, n_particles=300, n_runs=3, pilot=False)
     assert "pilot" not in free.diagnostics
     assert len({tuple(r["betas"]) for r in free.diagnostics["runs"]}) == 3
+
+
+@pytest.mark.parametrize(
+    "name, cone, truth",
+    [
+        ("orthant30", orthant(30), -30 * math.log(2)),
+        ("weyl_A10", weyl_a(10), -math.lgamma(12)),
+        ("equicorr_0.1_20", equicorrelated(20, 0.1), equicorrelated_log_p(20, 0.1)),
+    ],
+)
+def test_shrinkage_moves_and_a_wide_start(name, cone, truth):
+    """The options the Delta Z ~ 100 benchmark measures: the constraints by shrinkage
+    (moves & 8) and q0(K) from 20 N direct draws; same closed forms, same tolerance."""
+    A = cone[0]
+    res = log_cone_probability(
+        A, 5, n_particles=400, n_runs=4, analytic_arc=False, start_factor=20, min_fraction=0.05
+    )
+    check_estimate(res, truth, max_se=0.15)
+    run = res.diagnostics["runs"][0]
+    assert run["n_start"] == 20 * 400 and run["final_outside"] == 0
+    # at least N draws inside the cone: the particles start distinct
+    assert run["q0_fraction"] * run["n_start"] >= 400
+    assert res.diagnostics["pilot"]["n_particles"] == 120
 
 
 def test_result_is_an_estimate_of_p():
@@ -135,6 +158,43 @@ def test_rotation_and_row_order_do_not_matter():
     B = (A @ random_rotation(8, rng))[rng.permutation(8)]
     truth = -math.log(9)
     check_estimate(log_cone_probability(B, 5, n_particles=400, n_runs=4), truth, max_se=0.2)
+
+
+@pytest.mark.parametrize("row_margin", [-math.inf, 0.5, 3.0, None])
+def test_row_subset_with_the_full_cone_at_the_end(row_margin):
+    """m > 4 k: the runs move on the rows closest to the EP mean and weight by the full cone
+    at the end; any subset gives the same answer (it sets only the cost). -inf: only the
+    k closest rows, so that the last step (and the pilot's added rows) do the work."""
+    rng = np.random.default_rng(2)
+    base = equicorrelated(8, 0.5)[0]
+    A = with_redundant_rows(base @ random_rotation(8, rng), 60, rng)
+    assert A.shape[0] > 4 * 8
+    res = log_cone_probability(A, 6, n_particles=400, n_runs=4, row_margin=row_margin)
+    check_estimate(res, -math.log(9), max_se=0.2)
+    d = res.diagnostics
+    if row_margin is None:
+        assert "rows_subset_initial" not in d and d["rows_used"] == A.shape[0]
+        return
+    assert d["rows_subset_initial"] >= 8 and d["rows_used"] >= d["rows_subset_initial"]
+    for run in d["runs"]:
+        assert 0.0 < run["full_fraction"] <= 1.0
+    if row_margin == -math.inf:
+        assert d["rows_subset_initial"] == 8 and d["pilot"]["full_fraction"] < 1.0
+        # the pilot added the rows its particles violated: the runs lose few particles
+        assert np.mean([r["full_fraction"] for r in d["runs"]]) > d["pilot"]["full_fraction"]
+
+
+def test_a_given_interior_direction_replaces_the_lp(monkeypatch):
+    A = equicorrelated(6, 0.5)[0]
+    u = np.ones(6)  # A u > 0: every row has a positive sum
+    calls = []
+    true_lp = re_mod._interior_margin
+    monkeypatch.setattr(re_mod, "_interior_margin", lambda A: calls.append(1) or true_lp(A))
+    res = log_cone_probability(A, 3, n_particles=200, n_runs=2, interior=u)
+    assert not calls and res.diagnostics["interior_margin"] == pytest.approx(np.min(A @ u))
+    # a direction that is not interior is not trusted: the LP runs
+    log_cone_probability(A, 3, n_particles=200, n_runs=2, interior=-u)
+    assert calls == [1]
 
 
 def test_k1_exact():
@@ -270,6 +330,9 @@ def test_thin_weyl_a50_and_adaptive_sweeps():
         (np.eye(3), {"max_moves": 0}, "max_moves"),
         (np.eye(3), {"decorrelation": 1.0}, "decorrelation"),
         (np.eye(3), {"pilot_fraction": 0.0}, "pilot_fraction"),
+        (np.eye(3), {"start_factor": 0}, "start_factor"),
+        (np.eye(3), {"start_factor": 2.5}, "start_factor"),
+        (np.eye(3), {"analytic_arc": "no"}, "analytic_arc"),
     ],
 )
 def test_bad_input_refused(A, rng_kw, match):
@@ -311,8 +374,9 @@ def _ref_radial(k, qq, gg, lo, hi, rs):
     return 1.0
 
 
-def _ref_sweep(w, X, NU, beta, cq, seed):
-    """NumPy reference of rare_event_kernels.ess_sweep, written from the maths in z-coordinates."""
+def _ref_sweep(w, X, NU, beta, cq, seed, shrink_rows=False):
+    """NumPy reference of rare_event_kernels.ess_sweep, written from the maths in z-coordinates
+    (shrink_rows: moves & 8, the constraints by shrinkage on the whole ellipse)."""
     rs = np.random.RandomState(seed)  # numba's np.random is the same Mersenne Twister
     X = X.copy()
     A_l, b0, H, g, mt = w.B, w.b0, w.H, w.gvec, w.mt
@@ -328,7 +392,7 @@ def _ref_sweep(w, X, NU, beta, cq, seed):
         s0 = np.mod(ph + al, 2 * math.pi)
         e0 = s0 + 2 * math.pi - 2 * al
         keep = (q > -1) & (q < 1) & (e0 <= 2 * math.pi)
-        if keep.any():
+        if keep.any() and not shrink_rows:
             lo, hi = np.max(e0[keep] - 2 * math.pi), np.min(s0[keep])
         else:
             lo = -2 * math.pi * rs.random_sample()
@@ -338,11 +402,15 @@ def _ref_sweep(w, X, NU, beta, cq, seed):
             y = x * math.cos(t) + nu * math.sin(t)
             return -0.5 * beta * (y @ H @ y - y @ y) - beta * (g @ y)
 
+        def inside(t, x=x, nu=nu, a=a):
+            v = b0 + A_l @ (x * math.cos(t) + nu * math.sin(t))
+            return not shrink_rows or bool(np.all(v >= np.minimum(0.0, b0 + a)))
+
         logy = ell(0.0) + math.log(rs.random_sample())
         t = 0.0
         for _ in range(200):
             t = lo + (hi - lo) * rs.random_sample()
-            if ell(t) >= logy:
+            if ell(t) >= logy and inside(t):
                 break
             lo, hi = (t, hi) if t < 0 else (lo, t)
         x = x * math.cos(t) + nu * math.sin(t)
@@ -362,8 +430,9 @@ def _ref_sweep(w, X, NU, beta, cq, seed):
     return X
 
 
+@pytest.mark.parametrize("moves", [7, 15])
 @pytest.mark.parametrize("beta, c", [(0.0, 0.5), (0.4, 0.5), (1.0, 1.0)])
-def test_kernel_matches_numpy_reference(beta, c):
+def test_kernel_matches_numpy_reference(beta, c, moves):
     rng = np.random.default_rng(9)
     A = with_redundant_rows(weyl_a(5)[0], 10, rng)
     mu, sigma, _ = re_mod.ep_fit(A)
@@ -373,7 +442,7 @@ def test_kernel_matches_numpy_reference(beta, c):
     X = 0.2 * rng.standard_normal((6, 5))
     X = X[np.all(X @ w.Bt + w.b0 > 0, axis=1)]
     NU = rng.standard_normal(X.shape) * math.sqrt(s)
-    ref = _ref_sweep(w, X, NU, beta, (1.0 - beta) / c, 1234)
+    ref = _ref_sweep(w, X, NU, beta, (1.0 - beta) / c, 1234, shrink_rows=moves & 8)
     Xn = np.ascontiguousarray(X.copy())
     BX, HX = np.ascontiguousarray(Xn @ w.Bt), np.ascontiguousarray(Xn @ w.H)
     BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
@@ -393,7 +462,7 @@ def test_kernel_matches_numpy_reference(beta, c):
         (1.0 - beta) / c,
         1234,
         200,
-        7,
+        moves,
     )
     np.testing.assert_allclose(Xn, ref, atol=1e-9)
     np.testing.assert_allclose(BX, Xn @ w.Bt, atol=1e-9)
@@ -402,7 +471,8 @@ def test_kernel_matches_numpy_reference(beta, c):
 
 
 @pytest.mark.slow
-def test_kernel_leaves_half_normal_invariant():
+@pytest.mark.parametrize("moves", [7, 15])
+def test_kernel_leaves_half_normal_invariant(moves):
     """Exact draws of N(0, I) on the orthant stay exact under 20 sweeps (beta = 1)."""
     k, n = 4, 20000
     A = orthant(k)[0]
@@ -416,7 +486,7 @@ def test_kernel_leaves_half_normal_invariant():
         NU = rng.standard_normal(X.shape)
         BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
         kernels.ess_sweep(
-            X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, 7
+            X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, moves
         )
     Z = X @ w.L.T + mu
     assert Z.min() >= -1e-12

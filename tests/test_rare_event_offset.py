@@ -51,13 +51,23 @@ def packing_cones(goodrich):
     return cones
 
 
-def _offset(cones, pilot, n_runs=200):
+def _offset(cones, pilot, n_runs=200, **options):
     """Mean over cones of ln(mean P of n_runs runs) - ln P (exact), and its standard error."""
     offsets, errors = [], []
     for j, (F, exact_log_p) in enumerate(cones):
         res = force_volume(
-            F, method="rare_event", rng=100 + j, n_particles=100, n_runs=n_runs, pilot=pilot
+            F,
+            method="rare_event",
+            rng=100 + j,
+            n_particles=100,
+            n_runs=n_runs,
+            pilot=pilot,
+            **options,
         )
+        if options.get("reduce") is False:
+            diag = res.diagnostics["rare_event"]
+            # every contact row: m >> k, so the runs move on a subset of the rows
+            assert diag["m"] > 4 * diag["k"] and diag["rows_used"] < diag["m"]
         runs = np.asarray(res.diagnostics["run_log_p"])
         log_mean = log_mean_exp(runs)
         assert res.diagnostics["rare_event"]["log_mean_p"] == pytest.approx(log_mean)
@@ -75,6 +85,15 @@ def test_no_offset_against_exact_on_real_packings(packing_cones):
     # streams: low by about 2 / N, which this test would see
     old, old_se = _offset(packing_cones, pilot=False)
     assert old < -4 * old_se, (old, old_se)
+
+
+@pytest.mark.slow
+def test_no_offset_when_the_runs_move_on_a_subset_of_the_rows(packing_cones):
+    """Unreduced cones (every contact a row, m >> k): the runs move on the rows near the
+    EP mean and weight by the full cone at the end; that step keeps each run unbiased."""
+    offset, se = _offset(packing_cones, pilot=True, reduce=False)
+    assert se < 0.005
+    assert abs(offset) < 4 * se + 0.002, (offset, se)
 
 
 @pytest.mark.slow

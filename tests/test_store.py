@@ -102,3 +102,32 @@ def test_discard_removes_the_folder(tmp_path):
         store.discard()
     assert not partial_dir(out).exists()
     assert not os.path.exists(out)
+
+
+def test_a_job_killed_while_discarding_leaves_a_folder_the_rerun_resumes(tmp_path, monkeypatch):
+    """A walltime kill while the finished folder is deleted (seen on SLURM; Snakemake then
+    removes the output): the rerun resumes from the steps left, instead of refusing
+    "saved steps without settings.json"."""
+    import pathlib
+
+    out = tmp_path / "series.h5"
+    with StepStore(out, "demo", {"n": 1}, RECORD) as store:
+        for k in range(4):
+            store.save(k, {"a": float(k)})
+    unlink, calls = pathlib.Path.unlink, []
+
+    def killed(self, missing_ok=False):
+        calls.append(self.name)
+        if len(calls) == 3:  # the job dies during the deletion
+            raise KeyboardInterrupt
+        unlink(self, missing_ok=missing_ok)
+
+    with StepStore(out, "demo", {"n": 1}, RECORD) as store:
+        monkeypatch.setattr(pathlib.Path, "unlink", killed)
+        with pytest.raises(KeyboardInterrupt):
+            store.discard()
+        monkeypatch.setattr(pathlib.Path, "unlink", unlink)
+    assert (partial_dir(out) / "settings.json").exists()
+    with StepStore(out, "demo", {"n": 1}, RECORD) as store:
+        left = store.load()
+    assert sorted(left) == [0, 1] and left[1]["a"] == 1.0

@@ -25,12 +25,17 @@ slurm-init-seconds-before-status-checks: 40
 # Shared file systems can show a finished job's output late.
 latency-wait: 60
 
-# Fault tolerance. A failed or timed-out job is resubmitted twice (with more runtime
-# and memory: the rules scale both with `attempt`); a ladder job resumes from its
-# checkpoint `<output>.partial.h5`, so finished steps are kept. `slurm-requeue` lets
-# SLURM itself requeue jobs hit by a node failure or preemption. After an interrupted
-# Snakemake run, outputs it had marked incomplete are recomputed, not trusted.
-retries: 2
+# Fault tolerance. A failed or timed-out job is resubmitted (with more runtime and
+# memory: the rules scale both with `attempt`, up to the 24 h cap); a per-series job
+# resumes from its step store `<output>.partial/`, so finished steps are kept. 20
+# retries because the slowest job of the paper scene (the d = 5, N = 4096 ladder) is
+# estimated at about 8 days of CPU, i.e. 17 attempts at 24 h with the model's safety
+# factor of 2 (`jamming cluster-estimate configs/paper.yaml --out DIR`, column
+# attempts_at_cap; tests/test_cluster_cost.py checks it). A job that fails for another
+# reason fails again at once on resume, so the retries cost little there.
+# `slurm-requeue` lets SLURM itself requeue jobs hit by a node failure or preemption.
+# After an interrupted Snakemake run, outputs it had marked incomplete are recomputed.
+retries: 20
 rerun-incomplete: true
 keep-going: true
 slurm-requeue: true

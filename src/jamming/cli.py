@@ -40,6 +40,7 @@ COMMAND_MODULES: list[str] = [
     "workprecision",
     "docs",
     "cluster",
+    "thinning",
 ]
 
 

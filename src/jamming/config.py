@@ -258,6 +258,10 @@ def _stage_settings(config: Mapping[str, Any]):
         lambda: AngoricitySettings.from_config(config["angoricity"]),
     )
     yield ("config section 'scaling'", lambda: FitOptions.from_config(config))
+    if "thinning" in config:
+        from jamming.thinning.settings import check_config as check_thinning
+
+        yield ("config section 'thinning'", lambda: check_thinning(config))
 
 
 def check_stage_settings(config: Mapping[str, Any]) -> None:

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jamming import io
+from jamming.docs_columns import BENCHMARK_COLUMNS
 
 # A block's two markers each stand alone at the start of a line (an indented or quoted
 # marker, as in an example, is not a block).
@@ -63,124 +64,6 @@ PAPER_ROW = [
     "(not in the paper)",
     "independent of N",
 ]
-
-# Columns shown per benchmark (the first name present of each alternative); a
-# benchmark not listed here, or one holding none of its columns, shows all of them.
-BENCHMARK_COLUMNS: dict[str, list[str | tuple[str, ...]]] = {
-    "angoricity": [
-        "estimator",
-        "samples_per_step",
-        "replicates",
-        "cpu_s_median",
-        "A_bias",
-        "A_sd",
-        "P_c_bias",
-        "P_c_sd",
-    ],
-    "forcevolume": [
-        "family",
-        "case",
-        "k",
-        "method",
-        "setting",
-        "status",
-        "log_V_true",
-        "log_V",
-        ("log_V_err", "log_stderr"),
-        "abs_err_log_V",
-        "z_score",
-        "seconds",
-    ],
-    "rare_event": [
-        "cone",
-        "setting",
-        "k",
-        "m",
-        "log_p",
-        ("log_p_err", "log_p_stderr"),
-        "truth",
-        "error",
-        "levels",
-        "converged",
-        "cpu_seconds",
-    ],
-    "localpressure": [
-        "part",
-        "N",
-        "d",
-        "m",
-        "n_clusters",
-        "seconds_median",
-        "speedup_vs_brute_force",
-    ],
-    "rigidity": [
-        "part",
-        "source",
-        "d",
-        "N",
-        "delta_z",
-        ("route", "method"),
-        "basis",
-        "cpu_seconds",
-        "peak_mb",
-        "sss_residual",
-        "orthonormality_error",
-        "span_distance",
-        "sv_rel_diff",
-        "counting_ok",
-        "ordering",
-        "nnz_L",
-        "flops",
-        "cpu_exponent",
-        "memory_exponent",
-    ],
-    "angoricity_fit": [
-        "case",
-        "repeats",
-        "n_series",
-        "coverage_A",
-        "coverage_P_c",
-        "coverage_points",
-        "bias_A",
-        "bias_A_err",
-        "bias_P_c",
-        "chi2_dof_mean",
-        "collapse_median",
-        "collapse_p90",
-        "warned_fraction",
-    ],
-    "angoricity_evidence": [
-        "d",
-        "N",
-        "m",
-        "estimator",
-        "A",
-        "A_err",
-        "A_over_dm",
-        "P_c",
-        "P_c_err",
-        "fit_P_max",
-        "window_z_above",
-        "chi2_dof",
-        "chi2_dof_spread",
-        "collapse_decades",
-        "collapse_median",
-        "collapse_p90",
-        "collapse_hidden",
-    ],
-    "packings": ["case", "d", "N", "metric", "value", "unit", "repeats"],
-    "memory": [
-        "d",
-        "N",
-        "seconds",
-        "peak_mb",
-        "bound_mb",
-        "bytes_per_particle_dim",
-        "bound_bytes_per_particle_dim",
-        "bound_below_peak",
-    ],
-    "packings_vs_jaxmd": ["case", "d", "N", "metric", "value", "unit", "repeats"],
-}
 
 
 @dataclass
@@ -299,12 +182,23 @@ def read_source(results: Path, relative: str) -> Source | None:
 
 
 def source_of(name: str) -> str:
-    """The file (relative to the results folder) a block name is generated from."""
-    if name == "summary":
-        return "tables/summary.csv"
-    if name.startswith("benchmark:") and name.removeprefix("benchmark:"):
-        return f"benchmarks/{name.removeprefix('benchmark:')}.csv"
-    raise ValueError(f"unknown generated block {name!r} (known: summary, benchmark:<name>)")
+    """The file (relative to the results folder) a block name is generated from.
+
+    ``summary`` and ``claims``: this run's summary table; ``summary:<scene>`` and
+    ``claims:<scene>``: the copy of another scene's in ``scenes/<scene>/tables/``;
+    ``run:<scene>``: ``benchmarks/scene_runs.csv``; ``benchmark:<name>``: that benchmark.
+    """
+    kind, _, arg = name.partition(":")
+    if kind in ("summary", "claims"):
+        return f"scenes/{arg}/tables/summary.csv" if arg else "tables/summary.csv"
+    if kind == "run" and arg:
+        return "benchmarks/scene_runs.csv"
+    if kind == "benchmark" and arg:
+        return f"benchmarks/{arg}.csv"
+    raise ValueError(
+        f"unknown generated block {name!r} (known: summary[:<scene>], claims[:<scene>],"
+        " run:<scene>, benchmark:<name>)"
+    )
 
 
 # --- tables ------------------------------------------------------------------------
@@ -367,9 +261,16 @@ def render(name: str, results: Path) -> tuple[str | None, str]:
     source = read_source(results, relative)
     if source is None:
         return None, f"results/{relative}"
-    if name == "summary":
+    kind, _, arg = name.partition(":")
+    if kind == "summary":
         return summary_block(source), source.shown
-    return benchmark_block(name.removeprefix("benchmark:"), source), source.shown
+    if kind in ("claims", "run"):
+        from jamming import docs_claims
+
+        if kind == "claims":
+            return docs_claims.claims_block(source), source.shown
+        return docs_claims.run_block(source, arg), source.shown
+    return benchmark_block(arg, source), source.shown
 
 
 # --- pages -------------------------------------------------------------------------

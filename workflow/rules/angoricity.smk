@@ -1,6 +1,7 @@
 # Angoricity stage: alpha(P) of one (d, N) from the local pressures of all its series
 # (neighbouring ladder steps, samples pooled over series), error bars from a bootstrap
-# over whole series that refits A, P_c and the offset in every replicate, and the fit
+# over whole series that re-finds the fit range and refits A, P_c and the offset in every
+# replicate, a leave-one-series-out check, and the fit
 # alpha = A (1/P + 1/sqrt(P_c P)) + offset from fit_P_min up to where the residuals
 # leave the model (at most fit_P_max) (docs/science.md sections 5 and 9; docs/stages/
 # angoricity.md). Science in jamming.angoricity.

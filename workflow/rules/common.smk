@@ -155,3 +155,9 @@ def angoricity_options(section):
         f"--{key.replace('_', '-')} {section[key]}" for key in ANGORICITY_FIT_OPTIONS
     ]
     return " ".join(opts)
+
+
+# Thinning: a knob list as an option.
+def knob_option(flag, values):
+    """`--flag v1 v2 ...`, or nothing for null (the scene's own choice, see the schema)."""
+    return "" if values is None else f"{flag} {' '.join(str(v) for v in values)}"

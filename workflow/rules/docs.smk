@@ -18,6 +18,8 @@ if config["figures"]["work_precision"]:
         f"results/figures/work_precision_{stage}.png"
         for stage in ("forcevolume", "angoricity")
     ]
+if config["thinning"]["in_all"]:
+    DOCS_FIGURES.append("results/thinning/thinning_P_c.png")
 
 
 rule docs:

@@ -170,7 +170,8 @@ properties:
         description: >-
           At most this many steps of each Delta Z per series, spread evenly in P (the
           figures need V_f at each Delta Z over series, not every rung); 0 or null =
-          every step with Delta Z <= max_delta_z. Left-out steps are not rows of the file.
+          every step with Delta Z <= max_delta_z. Left-out steps are not rows of the file
+          (its header line `selection` names them; a failed step is a NaN row).
       method:
         type: string
         enum: [auto, exact, montecarlo, rare_event]
@@ -392,4 +393,55 @@ properties:
         description: >
           Also draw the work-precision charts of the force-volume and angoricity
           estimators (quick benchmarks, about a minute in all).
+  thinning:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Work-precision of the whole workflow (results/thinning/work_precision.csv,
+      docs/stages/thinning.md): the finished scene thinned one knob at a time, the
+      constants refitted, each setting priced by the cost model. Nothing is recomputed.
+    properties:
+      in_all:
+        type: boolean
+        default: false
+        description: >
+          Make the thinning tables and charts part of `snakemake` without a target (a
+          refit of every system per setting: seconds to minutes). Off: build them with
+          the target results/thinning/work_precision.csv.
+      strides:
+        type: [array, "null"]
+        items: {type: integer, minimum: 1}
+        default: null
+        description: >
+          Keep every s-th ladder step: n_per_decade / s steps per decade (s must divide
+          the finished scene's n_per_decade; the thinned targets are the coarser
+          ladder's exactly). null: every divisor s > 1 that leaves at least 2 steps per
+          decade and 6 steps per series (for 20 per decade: 2, 4, 5, 10).
+      seeds:
+        type: [array, "null"]
+        items: {type: integer, minimum: 2}
+        default: null
+        description: >
+          Keep the first n seeds (at least 2, since the errors are bootstraps over
+          series). null: 2, n/4, n/2 and 3n/4 of the scene's n seeds, those below n.
+      cluster_fractions:
+        type: array
+        items: {type: number, exclusiveMinimum: 0, maximum: 1}
+        default: [0.5, 0.25, 0.1]
+        description: Keep this fraction of the local-pressure clusters of every step.
+      fv_runs:
+        type: array
+        items: {type: integer, minimum: 2}
+        default: [2]
+        description: >
+          Rare-event runs per force volume, fewer than forcevolume.n_runs (emulated from
+          the recorded error bars: the runs are not in the files).
+      fv_per_delta_z:
+        type: array
+        items: {type: integer, minimum: 1}
+        default: [1, 2]
+        description: >
+          At most this many force-volume steps per Delta Z per series (values at or
+          above the scene's own forcevolume.max_per_delta_z are the full setting again).
 required: [systems]

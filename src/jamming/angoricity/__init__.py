@@ -82,6 +82,7 @@ from jamming.angoricity.pairs import (
     pair_difference,
 )
 from jamming.angoricity.refit import SINGLE_SERIES_NOTE, FitOutput, fit_curve, step_covariance
+from jamming.angoricity.reselect import RangeSelector, Selection
 from jamming.angoricity.settings import AngoricitySettings
 
 __all__ = [
@@ -102,8 +103,10 @@ __all__ = [
     "OverlapError",
     "PairDiagnostics",
     "PairDifference",
+    "RangeSelector",
     "ResidualNoise",
     "ScaledCurveDraws",
+    "Selection",
     "StepCovariance",
     "analyze",
     "angoricity_curve",

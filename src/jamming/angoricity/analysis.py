@@ -197,6 +197,8 @@ def analyze(
         )
         curves[name] = curve
         out = fit_curve(curve, d, m, settings)
+        for row in (out.doc.get("jackknife") or {}).get("series", []):
+            row["seed"] = int(series_list[row["left_out"]].attrs["seed"])  # input order
         fits[name] = out.doc
         frames.append(curve_frame(curve, out.columns))
     if ens.dropped:

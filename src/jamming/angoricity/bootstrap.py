@@ -245,6 +245,9 @@ class CurveResult:
     n_series: int
     bridged: tuple = ()  # pairs (index a: steps a, a+1) bridged by the variance estimator
     boot_counts: np.ndarray | None = None  # (n_boot, n_series) multiplicities of the draws
+    # (n_series, n_steps): alpha with each series left out (the jackknife), computed like
+    # a replicate; NaN where only the series left out reached a step; None with one series
+    jack_alpha: np.ndarray | None = None
 
     @property
     def boot_steps(self) -> np.ndarray | None:
@@ -292,7 +295,8 @@ def angoricity_curve(
     Replicates are cheap: variance and histogram (on the pooled sample's bins) are
     recomputed exactly from per-series sums; logistic takes one Newton step from the
     pooled fit with per-series score and information. ``refit=True`` refits every
-    replicate instead (slow; the reference the fast paths are tested against).
+    replicate instead (slow; the reference the fast paths are tested against). The same
+    way, ``jack_alpha`` holds the curve with each series left out in turn.
 
     ``n_bootstrap``, ``bridge_gaps`` and (histogram) ``bins`` default to the scene's
     ``angoricity.n_bootstrap``, ``angoricity.bridge_gaps``, ``angoricity.histogram_bins``;
@@ -315,6 +319,8 @@ def angoricity_curve(
     steps = ens.P.size - 1
     pairs, used = [], np.zeros(steps, dtype=np.int64)
     boot_steps = np.full((n_bootstrap, steps), np.nan) if boot else None
+    jack = 1 - np.eye(n_s, dtype=np.int64) if boot else None  # leave one series out
+    jack_steps = np.full((n_s, steps), np.nan) if boot else None
     bridged: list[int] = []
     for a in range(steps):
         side_i, side_j, both = _pair_arrays(ens, a)
@@ -359,16 +365,23 @@ def angoricity_curve(
             # conditional bootstrap for the ends of the ladder, where only some reach).
             C[b] = 0
             C[b, both] = rng.multinomial(len(both), np.full(len(both), 1.0 / len(both)))
-        boot_steps[:, a] = bootstrap_pair(side_i, side_j, C, pair_method, n_s, pair_opts, refit)
+        J = jack[jack[:, both].sum(axis=1) > 0]
+        values = bootstrap_pair(
+            side_i, side_j, np.vstack([C, J]), pair_method, n_s, pair_opts, refit
+        )
+        boot_steps[:, a] = values[:n_bootstrap]
+        jack_steps[jack[:, both].sum(axis=1) > 0, a] = values[n_bootstrap:]
     ref = ens.reference
     alpha = np.concatenate([[0.0], np.cumsum([p.value for p in pairs])])
     alpha -= alpha[ref]
-    boot_alpha = None
+    boot_alpha = jack_alpha = None
     if boot:
-        boot_alpha = np.concatenate(
-            [np.zeros((n_bootstrap, 1)), np.cumsum(boot_steps, axis=1)], axis=1
+        boot_alpha, jack_alpha = (
+            np.concatenate([np.zeros((rows.shape[0], 1)), np.cumsum(rows, axis=1)], axis=1)
+            for rows in (boot_steps, jack_steps)
         )
         boot_alpha -= boot_alpha[:, ref : ref + 1]
+        jack_alpha -= jack_alpha[:, ref : ref + 1]
     return CurveResult(
         method,
         ens.P.copy(),
@@ -380,4 +393,5 @@ def angoricity_curve(
         n_s,
         tuple(bridged),
         counts,
+        jack_alpha,
     )

@@ -56,7 +56,9 @@ __all__ = [
     "fit_angoricity",
     "linear_fit_operator",
     "model",
+    "range_tops",
     "residual_noise",
+    "window_steps",
     "window_threshold",
 ]
 
@@ -389,6 +391,35 @@ def _try_range(P, alpha, cov, lo, hi, cap, boot, n_series, width, smooth_half):
     return fit, noise, worst, above, noise_all.chi2(z_all)[:2]
 
 
+def window_steps(P, window_decades: float, smoothing_decades: float) -> tuple[int, int]:
+    """(steps in a residual window, half-width in steps of the noise smoothing) on ladder P."""
+    P = np.asarray(P, dtype=float)
+    steps_per_decade = (P.size - 1) / max(math.log10(P[-1] / P[0]), 1e-12)
+    width = max(3, int(round(window_decades * steps_per_decade)))
+    half = max(1, int(round(smoothing_decades / 2 * steps_per_decade)))
+    return width, half
+
+
+def range_tops(P, lo: float, cap: float, window_decades: float, min_decades: float) -> list:
+    """The tops :func:`find_fit_range` tries, in order: ``cap``, then half a window lower
+    each time, down to the last one still ``min_decades`` above ``lo``.
+
+    The sequence depends on the ladder and the settings only, not on the data, so the
+    bootstrap can test every replicate on the same candidate ranges
+    (:mod:`jamming.angoricity.reselect`).
+    """
+    P = np.asarray(P, dtype=float)
+    tops, hi = [float(cap)], float(cap)
+    while True:
+        below = np.flatnonzero(P <= hi / 10 ** (window_decades / 2) * (1 + _EDGE))
+        if below.size == 0 or math.log10(P[below[-1]] / lo) < min_decades:
+            return tops
+        if P[below[-1]] >= hi:  # a window narrower than one step: no lower top
+            return tops
+        hi = float(P[below[-1]])
+        tops.append(hi)
+
+
 def find_fit_range(
     P,
     alpha,
@@ -420,9 +451,7 @@ def find_fit_range(
     P, alpha = _check_curve(P, alpha)
     cov = _covariance(P, cov)
     lo, cap, _ = _inside(P, P_min, P_cap)
-    steps_per_decade = (P.size - 1) / max(math.log10(P[-1] / P[0]), 1e-12)
-    width = max(3, int(round(window_decades * steps_per_decade)))
-    half = max(1, int(round(smoothing_decades / 2 * steps_per_decade)))
+    width, half = window_steps(P, window_decades, smoothing_decades)
 
     def attempt(hi):
         out = _try_range(P, alpha, cov, lo, hi, cap, boot, n_series, width, half)
@@ -438,9 +467,11 @@ def find_fit_range(
             f" [{lo:.3g}, {cap:.3g}]"
         )
         return FitRange(lo, cap, cap, width, worst, None, True, note, fit, noise, chi2_cap, False)
+    tops = range_tops(P, lo, cap, window_decades, min_decades)
+    j = 0
     while worst > limit:
-        below = np.flatnonzero(P <= hi / 10 ** (window_decades / 2) * (1 + _EDGE))
-        if below.size == 0 or math.log10(P[below[-1]] / lo) < min_decades:
+        j += 1
+        if j >= len(tops):
             note = (
                 f"the model holds over no range of {min_decades:g} decades from"
                 f" P={lo:.3g}: over [{lo:.3g}, {cap:.3g}] a window of {width} residuals"
@@ -452,7 +483,7 @@ def find_fit_range(
             return FitRange(
                 lo, cap, cap, width, full[2], None, False, note, full[0], full[1], full[4]
             )
-        hi = float(P[below[-1]])
+        hi = tops[j]
         (fit, noise, worst, above, chi2_cap), limit = attempt(hi)
     if above is None:
         note = (

@@ -12,10 +12,21 @@ scene's bootstrap). Two cases:
   median collapse deviation, and how often a warning is raised (false alarms);
 - ``one_series``: the model case with a single series (no error bars): the bias of A and
   P_c from a sample of small effective size, which pooling four series mostly removes;
+- ``onsets``: every series follows the model up to an onset of its own (log-uniform in
+  [0.03, 1]) and leaves it above (steps 70 % smaller), so the range the data find moves
+  with the series drawn. Measured: coverage of A and P_c with the range re-found in every
+  replicate (the stage's errors) and with it kept (``*_fixed``), over all repeats and
+  over those whose range stops below the top (``*_detected``: the departure found);
 - ``crossover``: a density of states whose width triples around P = 1e-4
   (:func:`~jamming.testsystems.ladders.crossover_alpha`), which the model does not
   describe. Measured: how often a warning is raised (it should be always), chi^2/dof and
   the collapse deviation.
+
+Every row also holds the median ratio of the stage's P_c_err to the fixed-range one
+(``err_ratio_P_c``) and how often a replicate chose another top (``other_top_mean``);
+``reselect_cpu_ms``: CPU time of re-finding the range in 1000 replicates of a 150-step
+ladder (:func:`reselect_cost`, the model row), against one fixed-range refit
+(``fixed_cpu_ms``).
 
 :func:`fit_check` writes ``angoricity_fit.csv`` (one row per case) and the chart
 ``angoricity_fit.{pdf,png}`` (the z-scores of A and P_c against the Student t with
@@ -65,14 +76,17 @@ def one_repeat(seed: int, case: str, n_bootstrap: int = 200) -> dict:
             "rel_err_A": doc["A"] / A_TRUE - 1,
             "rel_err_P_c": (doc["P_c"] / P_C_TRUE - 1) if doc["P_c"] else math.nan,
         }
+    rng = np.random.default_rng(seed)
     if case == "model":
         alpha = ladder_alpha(P_NINE, A_TRUE, P_C_TRUE)
     elif case == "crossover":
         alpha = crossover_alpha(P_NINE, A_TRUE, P_x=1e-4)
+    elif case != "onsets":
+        raise ValueError(f"case {case!r}: expected 'model', 'onsets' or 'crossover'")
+    if case == "onsets":
+        series = onset_series(rng)
     else:
-        raise ValueError(f"case {case!r}: expected 'model' or 'crossover'")
-    rng = np.random.default_rng(seed)
-    series = scene_ladder_series(rng, P_NINE, alpha, shape=A_TRUE, **SCENE)
+        series = scene_ladder_series(rng, P_NINE, alpha, shape=A_TRUE, **SCENE)
     t0 = time.process_time()
     frame, doc = analyze(
         series,
@@ -88,6 +102,21 @@ def one_repeat(seed: int, case: str, n_bootstrap: int = 200) -> dict:
     col = doc.get("collapse") or {}
     out["collapse_median"] = col.get("median_deviation", math.nan)
     out["collapse_p90"] = col.get("p90_deviation", math.nan)
+    fixed = doc.get("errors_fixed_range") or {}
+    if doc.get("P_c_err") and fixed.get("P_c_err"):
+        out["err_ratio_P_c"] = doc["P_c_err"] / fixed["P_c_err"]
+    out["other_top"] = doc["fit_range"].get("replicate_other_top", math.nan)
+    if case == "onsets":
+        t = stats.t.ppf(0.975, SCENE["n_series"] - 1)
+        ok = bool(doc["P_c"]) and bool(doc["P_c_err"])
+        lz = abs(math.log(doc["P_c"] / P_C_TRUE)) if ok else math.inf
+        out.update(
+            detected=doc["fit_P_max"] < P_NINE[-1] * (1 - 1e-9),
+            covers_A=abs(doc["A"] - A_TRUE) < t * doc["A_err"],
+            covers_A_fixed=abs(doc["A"] - A_TRUE) < t * fixed["A_err"],
+            covers_P_c=ok and lz < t * doc["P_c_err"] / doc["P_c"],
+            covers_P_c_fixed=ok and lz < t * fixed["P_c_err"] / doc["P_c"],
+        )
     if case == "model":
         rows = frame[frame.estimator == "logistic"]
         truth = ladder_alpha(rows["P"].to_numpy(), A_TRUE, P_C_TRUE)
@@ -129,7 +158,22 @@ def _summarise(case: str, reps: list[dict]) -> dict:
         collapse_median=float(df["collapse_median"].median()),
         collapse_p90=float(df["collapse_p90"].median()),
         cpu_s_median=float(df["cpu_s"].median()),
+        err_ratio_P_c=float(df["err_ratio_P_c"].median()) if "err_ratio_P_c" in df else math.nan,
+        other_top_mean=float(df["other_top"].mean()),
     )
+    if case == "onsets":
+        det = df[df["detected"]]
+        row.update(
+            detected_fraction=float(df["detected"].mean()),
+            coverage_A=float(df["covers_A"].mean()),
+            coverage_A_fixed=float(df["covers_A_fixed"].mean()),
+            coverage_P_c=float(df["covers_P_c"].mean()),
+            coverage_P_c_fixed=float(df["covers_P_c_fixed"].mean()),
+            coverage_P_c_detected=float(det["covers_P_c"].mean()) if len(det) else math.nan,
+            coverage_P_c_fixed_detected=(
+                float(det["covers_P_c_fixed"].mean()) if len(det) else math.nan
+            ),
+        )
     if case == "model":
         sem = df["rel_err_A"].std(ddof=1) / math.sqrt(len(df))
         row.update(
@@ -145,15 +189,64 @@ def _summarise(case: str, reps: list[dict]) -> dict:
     return row
 
 
+def onset_series(rng: np.random.Generator, lo: float = 3e-2, hi: float = 1.0, delta=0.7):
+    """Scene-like series, each on the model up to its own onset (log-uniform in [lo, hi])
+    and with steps ``1 - delta`` times the model's above it."""
+    truth = ladder_alpha(P_NINE, A_TRUE, P_C_TRUE)
+    out = []
+    for s, P_on in enumerate(10 ** rng.uniform(math.log10(lo), math.log10(hi), SCENE["n_series"])):
+        k = int(np.searchsorted(P_NINE, P_on))
+        alpha = truth.copy()
+        alpha[k:] = truth[k - 1] + (1 - delta) * (truth[k:] - truth[k - 1])
+        one = scene_ladder_series(
+            rng, P_NINE, alpha, shape=A_TRUE, **{**SCENE, "n_series": 1}
+        )[0]  # fmt: skip
+        one.attrs["seed"] = s
+        out.append(one)
+    return out
+
+
+def reselect_cost(n_steps: int = 150, n_boot: int = 1000, runs: int = 5) -> dict:
+    """Median CPU ms of re-finding the range in ``n_boot`` replicates (building the
+    candidates' maps and noise models, then selecting), and of one fixed-range refit."""
+    from jamming.angoricity.fit import StepCovariance, find_fit_range, linear_fit_operator
+    from jamming.angoricity.reselect import RangeSelector
+
+    rng = np.random.default_rng(7)
+    P = np.logspace(-6, 1.45, n_steps)
+    d_true = np.diff(ladder_alpha(P, A_TRUE, P_C_TRUE))
+    sigma = 0.02 * np.abs(d_true)
+    alpha = np.concatenate([[0.0], np.cumsum(d_true + sigma * rng.normal(size=d_true.size))])
+    noise = np.cumsum(sigma * rng.normal(size=(n_boot, d_true.size)), axis=1)
+    boot = alpha + np.concatenate([np.zeros((n_boot, 1)), noise], axis=1)
+    cov = StepCovariance(sigma)
+    args = (P, alpha, cov, None, None, 0.5, 3.0, 2.0, boot, 4, 2.0)
+    found = find_fit_range(*args)
+    inside = (P >= found.P_min) & (P <= found.P_max * (1 + 1e-12))
+    times, fixed = [], []
+    for _ in range(runs):
+        t0 = time.process_time()
+        RangeSelector(*args).select(boot, replicates=True)
+        times.append(time.process_time() - t0)
+        t0 = time.process_time()
+        M, o = linear_fit_operator(P, cov, inside)
+        _ = boot @ M.T, boot @ o
+        fixed.append(time.process_time() - t0)
+    return {"reselect_cpu_ms": 1e3 * float(np.median(times)),
+            "fixed_cpu_ms": 1e3 * float(np.median(fixed))}  # fmt: skip
+
+
 def fit_check(out: str | Path, repeats: int = 40, crossover_repeats: int = 10) -> Path:
-    """Run both cases, write the table and the chart; returns the table's path."""
+    """Run every case, write the table and the chart; returns the table's path."""
     out = Path(out)
     model = [one_repeat(1000 + r, "model") for r in range(repeats)]
+    onsets = [one_repeat(5000 + r, "onsets") for r in range(repeats)]
     single = [one_repeat(3000 + r, "one_series") for r in range(crossover_repeats)]
     cross = [one_repeat(2000 + r, "crossover") for r in range(crossover_repeats)]
     table = pd.DataFrame(
         [
-            _summarise("model", model),
+            {**_summarise("model", model), **reselect_cost()},
+            _summarise("onsets", onsets),
             _summarise("one_series", single),
             _summarise("crossover", cross),
         ]

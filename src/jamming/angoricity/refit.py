@@ -1,4 +1,5 @@
-"""One estimator's fit with honest errors: every bootstrap replicate refits A, c1 and offset.
+"""One estimator's fit with honest errors: every bootstrap replicate re-finds its range and
+refits A, c1 and the offset there.
 
 :func:`fit_curve` takes a :class:`~jamming.angoricity.bootstrap.CurveResult` and
 
@@ -10,9 +11,9 @@
    testing the residuals against their own bootstrap noise (SDs and correlation along
    the ladder, every replicate refitted);
 3. fits A, c1 (weighted least squares on the differences) and the offset (its stated
-   convention), and
-   applies the same linear fit to every replicate, so that the errors of A, P_c, the
-   offset and of every point alpha - offset come from one refit per replicate; the
+   convention), and in every replicate re-finds the range and refits there
+   (:class:`~jamming.angoricity.reselect.RangeSelector`), so that the errors of A, P_c,
+   the offset and of every point alpha - offset come from one refit per replicate; the
    chained level anchored at the reference step, whose spread holds the common shift
    the offset absorbs, is not used for any error;
 4. refits the paper's two branches separately: A from the 1/P decades alone
@@ -21,8 +22,17 @@
 
 Errors are the series bootstrap's SDs times sqrt(n / (n - 1)) (the bootstrap over n
 series understates a variance by (n - 1) / n); the ``*_ci`` are 95 % Student-t intervals
-with n - 1 degrees of freedom (on ln P_c for P_c). The range found on the data is kept
-fixed in the replicates (its selection is not bootstrapped).
+with n - 1 degrees of freedom (on ln P_c for P_c). Every replicate re-finds its own fit
+range (:class:`jamming.angoricity.reselect.RangeSelector`: the data's settings, step
+errors and noise model) and refits there, so the range's selection is part of the
+errors; ``fit_range`` says how the replicates' tops spread, ``errors_fixed_range`` what
+the errors would be with the data's range kept, and every error is at least that
+fixed-range one (selection can only add to the error of the estimate the data's range
+gives; a replicate that moves to a range where the fit is tighter than the data's must
+not shrink it). The branch comparisons stay paired on
+the data's range (they test the model on that range). ``jackknife``: the fit with each
+series left out (range re-found too), its SD against the bootstrap error, a warning when
+one series dominates.
 
 This module must not read or write files, or chain differences.
 """
@@ -45,6 +55,7 @@ from jamming.angoricity.fit import (
     model,
     smooth_sd,
 )
+from jamming.angoricity.reselect import RangeSelector, Selection
 from jamming.angoricity.settings import AngoricitySettings
 
 __all__ = ["SINGLE_SERIES_NOTE", "FitOutput", "fit_curve", "step_covariance"]
@@ -55,10 +66,15 @@ SINGLE_SERIES_NOTE = (
     " run more seeds for A_err and P_c_err"
 )
 ERR_DEFINITION = (
-    "series-bootstrap SD x sqrt(n/(n-1)), every replicate refitting A, c1 and the offset;"
+    "series-bootstrap SD x sqrt(n/(n-1)), every replicate re-finding its fit range (the"
+    " data's settings and noise model) and refitting A, c1 and the offset there;"
     " *_ci: 95 % Student-t intervals, n-1 dof (P_c: on ln P_c)"
 )
 WARN_P = 0.0027  # two-sided p of a 3 sigma normal deviation: the branches' warning level
+# Leave-one-series-out SD beyond this many bootstrap errors: one series dominates. For a
+# smooth estimate the two agree (both are the series' linear influence); with 4 series
+# each is uncertain by ~40 %, so a factor 2 is well beyond their chance disagreement.
+JACKKNIFE_WARN_RATIO = 2.0
 OFFSET_CONVENTION = "mean of the level residuals over the fit range, weights 1/model^2"
 
 
@@ -100,17 +116,33 @@ def step_covariance(curve: CurveResult, smooth_half: int) -> StepCovariance:
     )
 
 
-def _err_ci(value, reps, n, log=False):
-    """Corrected SD and Student-t 95 % interval from replicate values; (None, None) if too few."""
+def _sd(reps, log=False):
     reps = np.asarray(reps, dtype=float)
     reps = reps[np.isfinite(reps) & ((reps > 0) if log else True)]
-    if reps.size < 3 or value is None or not np.isfinite(value) or (log and value <= 0):
+    if reps.size < 3:
+        return None
+    return float(np.std(np.log(reps) if log else reps, ddof=1))
+
+
+def _err_ci(value, reps, n, log=False, floor=None):
+    """Corrected SD and Student-t 95 % interval from replicate values; (None, None) if too few.
+
+    ``floor``: replicate values of the same estimate on the data's fit range; the error is
+    at least theirs (see :func:`fit_curve`: re-selection can only add to the error of the
+    estimate the data's range gives).
+    """
+    sd, sd_log = _sd(reps), _sd(reps, log=True) if log else None
+    if sd is None or value is None or not np.isfinite(value) or (log and value <= 0):
         return None, None
+    if floor is not None:
+        sd = max(sd, _sd(floor) or 0.0)
+        if log:
+            sd_log = max(sd_log or 0.0, _sd(floor, log=True) or 0.0)
     corr = math.sqrt(n / (n - 1))
     t = float(stats.t.ppf(0.975, n - 1))
-    err = float(np.std(reps, ddof=1) * corr)
+    err = sd * corr
     if log:
-        s = float(np.std(np.log(reps), ddof=1) * corr)
+        s = sd_log * corr
         return err, [float(value * math.exp(-t * s)), float(value * math.exp(t * s))]
     return err, [float(value - t * err), float(value + t * err)]
 
@@ -266,7 +298,7 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
             " and were bridged by the variance estimator (step_method in the curve)"
         )
     cols = {"in_fit": inside.astype(float)}
-    A_b = c1_b = off_b = None
+    A_b = off_b = A_fix_b = None
     if boot is None or boot.shape[0] < 3:
         notes.append(SINGLE_SERIES_NOTE if n == 1 else "too few bootstrap replicates for errors")
         for k in ("A", "P_c", "A_over_dm", "offset"):
@@ -276,16 +308,40 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
         cols.update(alpha_err=nan, alpha_scaled_err=nan)
         cols["step_value_boot_err"] = np.concatenate([[np.nan], nan[1:]])
     else:
-        coef = boot @ M.T
-        A_b, c1_b, off_b = coef[:, 0], coef[:, 1], boot @ o
-        with np.errstate(invalid="ignore", divide="ignore"):
-            Pc_b = np.where((A_b > 0) & (c1_b > 0), (A_b / c1_b) ** 2, np.nan)
+        # Every replicate re-finds its fit range (the data's settings and noise model) and
+        # refits there: the range's selection is part of every error below.
+        selector = RangeSelector(
+            P,
+            alpha,
+            cov,
+            settings.fit_P_min,
+            settings.fit_P_max,
+            settings.residual_window_decades,
+            settings.residual_z_max,
+            settings.fit_min_decades,
+            boot,
+            n,
+            settings.noise_smoothing_decades,
+        )
+        sel = selector.select(boot, replicates=True)
+        A_b, off_b, Pc_b = sel.A, sel.offset, sel.P_c
+        fixed = boot @ M.T  # the data's range kept: for the branches and for comparison
+        A_fix_b = fixed[:, 0]
         doc["n_bootstrap"], doc["n_bootstrap_failed"] = int(ok.sum()), int((~ok).sum())
-        doc["A_err"], doc["A_ci"] = _err_ci(fit.A, A_b, n)
+        doc["fit_range"].update(_replicate_ranges(sel, fit.P_max, notes))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            Pc_fix_b = np.where((fixed > 0).all(axis=1), (A_fix_b / fixed[:, 1]) ** 2, np.nan)
+        doc["errors_fixed_range"] = {
+            "A_err": _err_ci(fit.A, A_fix_b, n)[0],
+            "P_c_err": _err_ci(fit.P_c, Pc_fix_b, n, log=True)[0],
+            "offset_err": _err_ci(fit.offset, boot @ o, n)[0],
+            "note": "the same replicates with the data's fit range kept (the old error bars)",
+        }
+        doc["A_err"], doc["A_ci"] = _err_ci(fit.A, A_b, n, floor=A_fix_b)
         doc["A_over_dm_err"] = None if doc["A_err"] is None else doc["A_err"] / (d * m)
         doc["A_over_dm_ci"] = None if doc["A_ci"] is None else [c / (d * m) for c in doc["A_ci"]]
-        doc["P_c_err"], doc["P_c_ci"] = _err_ci(fit.P_c, Pc_b, n, log=True)
-        doc["offset_err"], doc["offset_ci"] = _err_ci(fit.offset, off_b, n)
+        doc["P_c_err"], doc["P_c_ci"] = _err_ci(fit.P_c, Pc_b, n, log=True, floor=Pc_fix_b)
+        doc["offset_err"], doc["offset_ci"] = _err_ci(fit.offset, off_b, n, floor=boot @ o)
         if np.isfinite(fit.P_c) and np.isnan(Pc_b).any():
             notes.append(
                 f"{int(np.isnan(Pc_b).sum())} bootstrap replicates had no crossover"
@@ -297,19 +353,97 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
             )
         corr = math.sqrt(n / (n - 1))
         shifted = boot - off_b[:, None]
-        cols["alpha_err"] = np.std(shifted, axis=0, ddof=1) * corr
-        good = A_b > 0
-        cols["alpha_scaled_err"] = np.std(shifted[good] / A_b[good, None], axis=0, ddof=1) * corr
+        kept = boot - (boot @ o)[:, None]  # on the data's range: the floor of the errors
+        cols["alpha_err"] = np.maximum(np.std(shifted, axis=0, ddof=1), kept.std(axis=0, ddof=1))
+        cols["alpha_err"] *= corr
+        good, good_fix = A_b > 0, A_fix_b > 0
+        cols["alpha_scaled_err"] = corr * np.maximum(
+            np.std(shifted[good] / A_b[good, None], axis=0, ddof=1),
+            np.std(kept[good_fix] / A_fix_b[good_fix, None], axis=0, ddof=1),
+        )
         cols["step_value_boot_err"] = np.concatenate(
             [[np.nan], np.std(np.diff(boot, axis=1), axis=0, ddof=1) * corr]
         )
         doc["curve_draws"] = _influence(curve, ok, shifted, A_b, fit, corr)
+        doc["jackknife"] = _jackknife(curve, selector, fit, doc, warnings)
     cols["alpha_scaled"] = (alpha - fit.offset) / fit.A if fit.A > 0 else np.full(P.size, np.nan)
-    doc["branches"] = _branches(P, alpha, cov, inside, fit, M, boot, A_b, n, settings, warnings)
+    doc["branches"] = _branches(P, alpha, cov, inside, fit, M, boot, A_fix_b, n, settings, warnings)
     doc["collapse"] = _collapse(P, cols, fit, settings, warnings)
     doc["warnings"] = warnings
     doc["note"] = " ".join(s.rstrip(".") + "." for s in notes + warnings)
     return FitOutput(doc, cols)
+
+
+def _replicate_ranges(sel: Selection, P_max: float, notes: list) -> dict:
+    """How the replicates' re-found tops spread about the data's ``P_max``."""
+    tops = sel.P_max
+    lower = tops < P_max * (1 - 1e-9)
+    higher = tops > P_max * (1 + 1e-9)
+    q = np.quantile(tops, [0.05, 0.25, 0.5, 0.75, 0.95])
+    out = {
+        "replicates_refound": True,
+        "replicate_P_max": {k: float(v) for k, v in zip(("q05", "q25", "q50", "q75", "q95"), q)},
+        "replicate_other_top": float(np.mean(lower | higher)),
+        "replicate_lower_top": float(np.mean(lower)),
+        "replicate_no_range": int(sel.no_range.sum()),
+    }
+    if (lower | higher).any():
+        notes.append(
+            f"the fit range was re-found in every replicate: {np.mean(lower | higher):.0%}"
+            f" chose another top than P={P_max:.3g} (5-95 %: {q[0]:.3g} to {q[-1]:.3g}),"
+            " and the errors include it (errors_fixed_range: with the range kept)"
+        )
+    if sel.no_range.any():
+        notes.append(
+            f"{int(sel.no_range.sum())} of {tops.size} bootstrap replicates found no range"
+            " where the model holds over the minimal span; they use the whole range, as the"
+            " data would"
+        )
+    return out
+
+
+def _jackknife(curve, selector: RangeSelector, fit, doc, warnings) -> dict | None:
+    """The fit with each series left out (range re-found), against the bootstrap errors."""
+    J = curve.jack_alpha
+    n = curve.n_series
+    if J is None or n < 3:
+        return None
+    good = np.all(np.isfinite(J), axis=1)
+    rows = [{"left_out": i} for i in range(n)]
+    out: dict = {"definition": "the fit with series i left out, its range re-found"}
+    if good.any():
+        sel = selector.select(J[good], noise_scale=math.sqrt(n / (n - 1)))  # n-1 series
+        for i, A, Pc, top, none in zip(
+            np.flatnonzero(good), sel.A, sel.P_c, sel.P_max, sel.no_range
+        ):
+            rows[i].update(A=float(A), P_c=_finite(Pc), fit_P_max=float(top), no_range=bool(none))
+    for i in np.flatnonzero(~good):
+        rows[i]["note"] = "some steps were reached by this series alone: no fit without it"
+    out["series"] = rows
+    if not good.all():
+        out["note"] = "not every series can be left out: no jackknife SD"
+        return out
+    k = (n - 1) / n
+    A_i = np.array([r["A"] for r in rows])
+    out["A_sd"] = float(math.sqrt(k * np.sum((A_i - A_i.mean()) ** 2)))
+    Pc_i = np.array([np.nan if r["P_c"] is None else r["P_c"] for r in rows])
+    out["P_c_sd"] = (
+        float(math.sqrt(k * np.sum((Pc_i - Pc_i.mean()) ** 2))) if np.isfinite(Pc_i).all() else None
+    )
+    for key in ("A", "P_c"):
+        err, sd = doc.get(f"{key}_err"), out[f"{key}_sd"]
+        ratio = sd / err if (err and sd is not None) else None
+        out[f"{key}_sd_over_err"] = ratio
+        if ratio is not None and ratio > JACKKNIFE_WARN_RATIO:
+            vals = A_i if key == "A" else Pc_i
+            far = int(np.argmax(np.abs(vals - getattr(fit, key))))
+            warnings.append(
+                f"leaving one series out moves {key} from {getattr(fit, key):.4g} to"
+                f" {vals.min():.4g}..{vals.max():.4g} (series {far} the farthest): the"
+                f" jackknife SD {sd:.3g} is {ratio:.1f} times the bootstrap error {err:.3g};"
+                " one series dominates the fit"
+            )
+    return out
 
 
 def _influence(curve, ok, shifted, A_b, fit, corr) -> dict:

@@ -43,7 +43,8 @@ def register(subparsers) -> None:
             " the series), bootstraps whole series for the error bars, and fits"
             " alpha = A (1/P + 1/sqrt(P_c P)) + offset (GLS on the differences) from"
             " --fit-P-min up to where the residuals leave the model (at most --fit-P-max);"
-            " every replicate refits A, P_c and the offset. Defaults are the scene"
+            " every replicate re-finds the range and refits A, P_c and the offset there,"
+            " and each series is left out once (jackknife). Defaults are the scene"
             " schema's (angoricity.*)."
         ),
     )

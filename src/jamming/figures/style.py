@@ -89,7 +89,8 @@ def legend_handles(pairs: Iterable[tuple[int, int]]):
     """Legend proxies: one per d (colour) and one per N (marker, grey)."""
     from matplotlib.lines import Line2D
 
-    pairs = list(pairs)
+    # (d, N) may come from a table's float columns: labels and markers want integers
+    pairs = [(int(d), int(n)) for d, n in pairs]
     ds = sorted({d for d, _ in pairs})
     ns = sorted({n for _, n in pairs})
     handles = [Line2D([], [], color=color(d), marker="o", ls="", label=f"$d={d}$") for d in ds]

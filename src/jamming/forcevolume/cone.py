@@ -39,19 +39,21 @@ class Cone:
         return self.rank == self.k
 
 
-def prepare_cone(C, zero_tol: float = 0.0, rank_tol: float = 1e-10) -> Cone:
-    """Validate C, drop zero rows, normalise, remove duplicates, project onto the row space.
+def prepare_cone(C, zero_tol: float | None = None, rank_tol: float = 1e-10) -> Cone:
+    """Validate C, normalise, remove duplicates, project onto the row space.
 
     Scaling a row does not change the cone, so each row is first divided by its largest
-    absolute entry (a power of two away from 1 for any finite row): its norm is then
-    computed without overflow (rows of 1e300) or underflow (rows of 1e-300), and a row
-    is never judged by its size relative to the others. A row is dropped as zero only
-    when its largest absolute entry is <= ``zero_tol`` (default 0: exactly zero rows,
-    the constraint 0 >= 0 that every point satisfies); ``force_volume`` passes a
-    rounding-level tolerance, meaningful there because an orthonormal basis has a scale.
+    absolute entry (then in [1, 2) times a power of two for any finite row): its norm is
+    then computed without overflow (rows of 1e300) or underflow (rows of 1e-300), and a
+    row is never judged by its size relative to the others. A zero row has no normal:
+    with ``zero_tol`` None (the default) it is refused; with ``zero_tol`` = t >= 0 the
+    rows whose largest absolute entry is <= t are dropped as constraints on nothing
+    (``force_volume`` passes a rounding-level t, meaningful there because an orthonormal
+    basis has a scale; t = 0 drops exactly zero rows, the constraint 0 >= 0).
 
-    Raises ValueError for input that is not a finite 2-d array with at least one column,
-    or for a ``zero_tol`` that is negative or not finite.
+    Raises ValueError, in one line naming the first offending row, for input that is not
+    a finite 2-d array with at least one column, for a zero row when ``zero_tol`` is
+    None, and for a ``zero_tol`` that is negative or not finite.
     """
     C = np.asarray(C, dtype=float)
     if C.ndim != 2 or C.shape[1] < 1:
@@ -62,11 +64,17 @@ def prepare_cone(C, zero_tol: float = 0.0, rank_tol: float = 1e-10) -> Cone:
             f"C contains NaN or infinite entries ({bad.size} rows, the first is row {bad[0]}):"
             " a constraint must be a finite vector"
         )
-    if not (math.isfinite(zero_tol) and zero_tol >= 0.0):
-        raise ValueError(f"zero_tol must be a finite number >= 0, got {zero_tol!r}")
+    if zero_tol is not None and not (math.isfinite(zero_tol) and zero_tol >= 0.0):
+        raise ValueError(f"zero_tol must be None or a finite number >= 0, got {zero_tol!r}")
     m, k = C.shape
     scale = np.max(np.abs(C), axis=1) if m else np.zeros(0)
-    keep = scale > zero_tol
+    if zero_tol is None and np.any(scale == 0.0):
+        bad = np.flatnonzero(scale == 0.0)
+        raise ValueError(
+            f"row {bad[0]} of C is zero ({bad.size} zero rows): a constraint needs a"
+            " nonzero normal (drop it, or pass zero_tol=0 to drop zero rows)"
+        )
+    keep = scale > (zero_tol or 0.0)
     rows = C[keep] / scale[keep, None]  # entries in [-1, 1], one of them +-1
     rows /= np.linalg.norm(rows, axis=1)[:, None]  # norms in [1, sqrt(k)]
     if rows.shape[0] > 1:

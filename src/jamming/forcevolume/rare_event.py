@@ -7,25 +7,30 @@ log P with an error bar from independent runs, for any (m, k) matrix A of unit-n
 
 Method (sequential Monte Carlo on a Gaussian path, not plain subset simulation):
 
-1. An LP (HiGHS) checks that the cone has an interior; if not, P = 0 exactly.
+1. An LP (HiGHS) checks that the cone has an interior; if not, P = 0 exactly (a caller
+   that has solved that LP hands over its interior direction instead).
 2. Expectation propagation (Cunningham, Hennig & Lacoste-Julien 2011) fits a Gaussian
    N(mu, Sigma) to the standard normal truncated to the cone.  Everything below is
    exact whatever the quality of this fit; the fit only sets the cost.
-3. In whitened coordinates z = mu + L x (Sigma = L L^T) the start q0 = N(mu, c Sigma)
+3. With m > 4 k rows the runs move on the rows whose margin at the EP mean is below
+   row_margin EP standard deviations (most rows of a large packing never cut where
+   the probability is), and end with one more step weighted by the indicator of the
+   full cone, which keeps every run unbiased for any subset.
+4. In whitened coordinates z = mu + L x (Sigma = L L^T) the start q0 = N(mu, c Sigma)
    is mostly inside the cone; q0(K) is estimated by direct sampling.
-4. Tempering along pi_beta ~ q0^(1-beta) phi^beta 1_K from beta = 0 to 1, resampling,
-   and sweeps of three exact moves: elliptical
-   slice sampling with a prior fitted to the cone (analytic ellipse/constraint
-   intersection as in LIN-ESS, Gessner, Kanjilal & Hennig 2020, then shrinkage on the
-   remaining smooth factor), and two slice-sampled scale moves (about the EP mean, and
-   about the apex: the radial chi move).  A pilot run adapts the schedule (the scale c
-   of q0, the steps in beta by the conditional ESS, the sweeps per step until the
-   log-weight statistic has decorrelated); the n_runs runs then follow it unchanged,
-   so that each run's P = q0(K) * prod of mean incremental weights is unbiased.  An
+5. Tempering along pi_beta ~ q0^(1-beta) phi^beta 1_K from beta = 0 to 1, resampling,
+   and sweeps of three exact moves: elliptical slice sampling with a prior fitted to
+   the cone (walls and the smooth factor by shrinkage; or the analytic ellipse/wall
+   intersection of LIN-ESS, Gessner, Kanjilal & Hennig 2020), and two slice-sampled
+   scale moves (about the EP mean, and about the apex: the radial chi move).  A pilot
+   run adapts the schedule (the scale c of q0, the steps in beta by the conditional
+   ESS, the sweeps per step until the log-weight statistic has decorrelated, and the
+   rows its final particles violate); the n_runs runs then follow it unchanged, so
+   that each run's P = q0(K) * prod of mean incremental weights is unbiased.  An
    adaptive run picks its steps with the particles it weights, which biases log P by
-   O(1/N): -0.017 nats at N = 100 and -0.006 at N = 400 on real packings, the offset
-   against the exact method (benchmarks/bench_rare_event.py --part offset).
-5. log P = log of the mean of the runs' P, plus s^2 / 2 (s the relative standard error
+   O(1/N) (the offset against the exact method, benchmarks/bench_rare_event.py --part
+   offset; tests/test_rare_event_offset.py).
+6. log P = log of the mean of the runs' P, plus s^2 / 2 (s the relative standard error
    of that mean from the runs' spread): the log of a mean of R unbiased estimates is low
    by var / 2R, which the correction removes to second order.
 
@@ -37,9 +42,9 @@ subset-simulation prototype (docs/science.md section 8).  Subset simulation need
 of steps set by how far the EP fit is from the truncated normal, which grows far more
 slowly.
 
-This module is the driver: input checks, the EP fit, the pilot, the runs
-(``jamming.forcevolume.rare_event_run``) and the error bar. What it must not do: reduce redundant rows, compute solid
-angles or pick methods (that is ``jamming.forcevolume.cone`` and
+This module is the driver: input checks, the EP fit, the row subset, the pilot, the runs
+(``jamming.forcevolume.rare_event_run``) and the error bar. What it must not do: reduce
+redundant rows by LPs, compute solid angles or pick methods (that is ``jamming.forcevolume.cone`` and
 ``jamming.forcevolume.solid_angle``), or return a number without saying whether it
 converged.
 """
@@ -162,7 +167,11 @@ def log_cone_probability(
     max_moves=100,
     decorrelation=0.1,
     pilot=True,
-    pilot_fraction=0.5,
+    pilot_fraction=0.3,
+    analytic_arc=False,
+    start_factor=1,
+    row_margin=3.5,
+    interior=None,
 ) -> RareEventResult:
     """log Prob(A z >= 0) for z ~ N(0, I_k), A (m, k) with unit-norm rows.
 
@@ -178,7 +187,18 @@ def log_cone_probability(
     ep_max_iter, ep_damping; pilot (default True: a pilot run of pilot_fraction *
     n_particles particles, at least 100, fixes the schedule of the runs, which makes
     each run unbiased in P; False: every run adapts its own schedule, biased by O(1/N)
-    in log P, for comparison only).
+    in log P, for comparison only); analytic_arc (default False: the constraints are
+    handled by shrinkage like the smooth factor, rows checked closest-first, which is
+    cheaper per sweep and lets a move land on another arc of the ellipse; True: they
+    cut the slice ellipse analytically, LIN-ESS, as before issue 15); start_factor (q0(K) from
+    start_factor * n_particles direct draws, default 1; with more draws min_fraction can
+    be lower, q0 wider and the tempering path shorter, at the price of one product with
+    the rows per draw); row_margin (default 3.5; None: off): when m > 4 k, the runs move
+    on the rows whose margin at the EP mean is below row_margin EP standard deviations,
+    plus those the pilot's final particles violate, and end with the indicator of the
+    full cone (exact for any subset; the subset sets the cost); interior (a direction u
+    with A u > 0 that the caller has found, e.g. ``reduce_cone``'s: it replaces the
+    interior LP, which is still run when A u > 0 fails).
     """
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -193,6 +213,10 @@ def log_cone_probability(
         raise ValueError(f"decorrelation must be in [-1, 1), got {decorrelation}")
     if not (0.0 < pilot_fraction <= 1.0):
         raise ValueError(f"pilot_fraction must be in (0, 1], got {pilot_fraction}")
+    if isinstance(start_factor, bool) or int(start_factor) != start_factor or start_factor < 1:
+        raise ValueError(f"start_factor must be an integer >= 1, got {start_factor!r}")
+    if not isinstance(analytic_arc, bool | np.bool_):
+        raise ValueError(f"analytic_arc must be True or False, got {analytic_arc!r}")
     rng = np.random.default_rng(rng)
     m, k = A.shape
     if max_levels is None:
@@ -208,7 +232,14 @@ def log_cone_probability(
         return _result(
             lp, 0.0, np.full(n_runs, lp), np.zeros(n_runs, dtype=int), True, t0, diagnostics
         )
-    margin, interior = _interior_margin(A)
+    margin = -math.inf
+    if interior is not None:
+        # a direction known to be interior (the caller's LP): A u > 0 proves an interior
+        interior = np.asarray(interior, dtype=float).reshape(-1)
+        if interior.shape == (k,) and np.all(np.isfinite(interior)):
+            margin = float(np.min(A @ interior)) / max(float(np.max(np.abs(interior))), 1e-300)
+    if not margin > 1e-10:
+        margin, interior = _interior_margin(A)
     diagnostics = {"m": m, "k": k, "interior_margin": margin, "method": "ep-smc"}
     if margin <= 1e-10:
         diagnostics["empty_interior"] = True
@@ -233,6 +264,30 @@ def log_cone_probability(
         mu = mu + lam * u
         diagnostics["ep_mean_shifted_by"] = lam
     w = Whitened(A, mu, sigma)
+    # each row's margin at the EP mean, in EP standard deviations along the row
+    margin_sd = w.b0 / np.linalg.norm(w.B, axis=1)
+    full = None
+    if row_margin is not None and m > 4 * k:
+        # With m >> k most rows never cut where the probability is: the runs move on the
+        # rows within row_margin EP standard deviations of the EP mean (at least k), and
+        # the last step of every run weights by the indicator of the full cone, which
+        # keeps each run's P unbiased for any subset (smc_run). The pilot adds the rows
+        # its final particles violate, so that this step costs almost no variance.
+        full = w
+        subset = np.flatnonzero(margin_sd < row_margin)
+        if subset.size < k:
+            subset = np.argsort(margin_sd, kind="stable")[:k]
+        diagnostics["rows_subset_initial"] = int(subset.size)
+    else:
+        subset = np.arange(m)
+
+    def whitened(rows):
+        # shrinkage (analytic_arc False) checks the rows in order until the first violated
+        # one: the rows closest to the EP mean, the likeliest to cut, go first
+        rows = rows[np.argsort(margin_sd[rows], kind="stable")]
+        return rows, Whitened(np.ascontiguousarray(A[rows]), mu, sigma)
+
+    subset, w = whitened(subset)
 
     run_log_p = np.empty(n_runs)
     n_levels = np.zeros(n_runs, dtype=int)
@@ -250,10 +305,12 @@ def log_cone_probability(
             c_start,
             min_fraction,
             max_shrink,
-            1 | (6 if radial else 0),
+            1 | (6 if radial else 0) | (0 if analytic_arc else 8),
             max(int(max_moves), int(n_moves)),
             decorrelation,
             schedule,
+            start_factor,
+            full if full is not None and subset.size < m else None,
         )
 
     pilot_n = min(n, max(100, int(round(pilot_fraction * n))))
@@ -270,6 +327,9 @@ def log_cone_probability(
             "sweeps": int(sum(d["sweeps_per_step"])),
             "seconds": time.perf_counter() - tr,
         }
+        if full is not None and d.get("violated_rows"):
+            subset, w = whitened(np.union1d(subset, d["violated_rows"]))
+        diagnostics["pilot"]["full_fraction"] = d.get("full_fraction", 1.0)
         if not ok:
             schedule = None  # the runs adapt on their own and report their own cap
     for r, child in enumerate(children):
@@ -279,6 +339,7 @@ def log_cone_probability(
         run_log_p[r], n_levels[r], conv[r] = lp, steps, ok
         runs.append(d)
     diagnostics["runs"] = runs
+    diagnostics["rows_used"] = int(subset.size)
 
     log_mean = log_mean_exp(run_log_p)
     # the spread of a few runs can be small by chance: the error bar is never below what

@@ -28,6 +28,10 @@ _TWO_PI = 2.0 * math.pi
 def ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max_shrink, moves):
     """One sweep per particle, in whitened coordinates x: an elliptical slice move, then
     the scale moves x -> rho x (moves & 4) and z -> rho z (moves & 2); moves & 1 = ESS.
+    moves & 8: the constraints are handled by shrinkage like the smooth factor (plain
+    elliptical slice sampling on the whole ellipse, rows checked in order until the first
+    violated one) instead of the analytic arc, which costs an atan2 and an acos for every
+    row the ellipse crosses: with m >> k rows, most of the sweep.
 
     Target pi(x) ~ N(x; 0, s I) * exp(l(x)) * 1{b0 + B x >= 0}, with
     l(x) = -beta/2 x.(H - I)x - beta gvec.x; NU rows are the N(0, s I) draws.
@@ -44,10 +48,11 @@ def ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max
     n_shrink = 0
     n_cap = 0
     n_round = 0
+    shrink_rows = (moves & 8) != 0
     for i in range(n):
         lo = -np.inf
         hi = np.inf
-        for c in range(m):
+        for c in range(0 if shrink_rows else m):
             d = b0[c]
             a = BX[i, c]
             b = BN[i, c]
@@ -111,6 +116,13 @@ def ess_sweep(X, BX, HX, NU, BN, HN, b0, gvec, mt, mu2, mt2, beta, cq, seed, max
             ct = math.cos(t)
             st = math.sin(t)
             lt = -0.5 * (ct * ct * pxx + 2.0 * ct * st * pxn + st * st * pnn) - (ct * gx + st * gn)
+            if lt >= logy and shrink_rows:
+                # a row that t = 0 violates by rounding may keep that violation, no more
+                for c in range(m):
+                    v = b0[c] + BX[i, c] * ct + BN[i, c] * st
+                    if v < 0.0 and v < b0[c] + BX[i, c]:
+                        lt = -np.inf
+                        break
             if lt >= logy:
                 accepted = True
                 n_shrink += it

@@ -58,17 +58,29 @@ def _systematic_resample(logw, rng):
     return np.minimum(np.searchsorted(cw, pos), n - 1)
 
 
-def _initial_sample(w, n, rng, c_start, min_fraction):
-    """Draw from q0 = N(0, c I) (whitened), shrinking c until enough land in the cone."""
+def _draw_start(w, n0, n, rng, c):
+    """n0 draws of q0 = N(0, c I) (whitened) in blocks of n rows (the test against the m
+    rows is an (n, m) product); returns the draws inside the cone and how many there were."""
+    kept = []
+    n_in = 0
+    for start in range(0, n0, n):
+        X = rng.standard_normal((min(n, n0 - start), w.k)) * math.sqrt(c)
+        inside = np.all(X @ w.Bt + w.b0 >= 0.0, axis=1)
+        n_in += int(inside.sum())
+        kept.append(X[inside])
+    return np.concatenate(kept), n_in
+
+
+def _initial_sample(w, n0, n, rng, c_start, min_fraction):
+    """Draw n0 points from q0 = N(0, c I) (whitened), halving c until at least
+    min_fraction of them land in the cone."""
     c = c_start
     for _ in range(60):
-        X = rng.standard_normal((n, w.k)) * math.sqrt(c)
-        inside = np.all(X @ w.Bt + w.b0 >= 0.0, axis=1)
-        n_in = int(inside.sum())
-        if n_in >= min_fraction * n:
-            return c, X, inside, n_in
+        X_in, n_in = _draw_start(w, n0, n, rng, c)
+        if n_in >= min_fraction * n0:
+            break
         c *= 0.5
-    return c, X, inside, n_in
+    return c, X_in, n_in
 
 
 def smc_run(
@@ -85,26 +97,39 @@ def smc_run(
     max_moves,
     decorrelation,
     schedule=None,
+    start_factor=1,
+    full=None,
 ):
+    """One run; start_factor * n direct draws of q0 estimate q0(K) (their cost is one
+    product with the rows each, no sweeps), and n of those inside start the particles
+    (distinct when there are enough).
+
+    ``full``: when ``w`` holds only a subset S of the rows (the ones that cut, chosen
+    before the run), the ``Whitened`` of every row. The run then estimates P(K_S) and
+    ends with one more step whose incremental weight is the indicator of the full cone
+    K: log P(K) = log P(K_S) + log (fraction of the final particles inside K), unbiased
+    in P like every other step, whatever S is (S sets only the cost and the variance).
+    ``diag["violated_rows"]`` lists the rows of ``full`` that some final particle
+    violates (the pilot adds them to S)."""
+    n0 = int(start_factor) * n
     if schedule is None:
-        c, X0, inside, n_in = _initial_sample(w, n, rng, c_start, min_fraction)
+        c, X_in, n_in = _initial_sample(w, n0, n, rng, c_start, min_fraction)
     else:
         c = schedule["c"]
-        X0 = rng.standard_normal((n, w.k)) * math.sqrt(c)
-        inside = np.all(X0 @ w.Bt + w.b0 >= 0.0, axis=1)
-        n_in = int(inside.sum())
-    log_p = math.log(n_in / n) if n_in > 0 else -math.inf
-    diag = {"c": c, "q0_fraction": n_in / n, "betas": [0.0]}
+        X_in, n_in = _draw_start(w, n0, n, rng, c)
+    log_p = math.log(n_in / n0) if n_in > 0 else -math.inf
+    diag = {"c": c, "q0_fraction": n_in / n0, "n_start": n0, "betas": [0.0]}
     if n_in == 0:
         diag["stop"] = "no initial sample inside the cone"
-        return log_p, 0, False, diag, X0
-    idx = rng.choice(np.flatnonzero(inside), size=n, replace=True)
-    X = np.ascontiguousarray(X0[idx])
+        return log_p, 0, False, diag, X_in
+    # draws inside are iid from q0 restricted to K: take n of them, distinct if possible
+    idx = rng.choice(n_in, size=n, replace=n_in < n)
+    X = np.ascontiguousarray(X_in[idx])
     beta = 0.0
     steps = 0
     # sum of the weights' squared coefficients of variation (plus the binomial one of
     # the start); chi2 / n is var(log P) of a run if the moves decorrelated fully
-    chi2 = (1.0 - n_in / n) / (n_in / n)
+    chi2 = (1.0 - n_in / n0) / (n_in / n0) * (n / n0)
     acc_t = acc_arc = 0.0
     shrinks = caps = rounds = n_moved = 0
     unique = []
@@ -187,6 +212,16 @@ def smc_run(
         HX = move(X, beta, None if schedule is None else schedule["sweeps"][steps])
         diag["betas"].append(beta)
     outside = int(np.sum(np.any(X @ w.Bt + w.b0 < -1e-9, axis=1)))
+    if full is not None and converged:
+        # rounding: a particle on a wall of S is inside (the same -1e-9 as final_outside)
+        cut = X @ full.Bt + full.b0 < -1e-9
+        inside = ~np.any(cut, axis=1)
+        frac = float(np.mean(inside))
+        log_p += math.log(frac) if frac > 0.0 else -math.inf
+        if frac > 0.0:
+            chi2 += (1.0 - frac) / frac
+        diag["full_fraction"] = frac
+        diag["violated_rows"] = np.flatnonzero(np.any(cut, axis=0)).tolist()
     diag.update(
         predicted_sd=math.sqrt(chi2 / n) if n_in > 0 else math.inf,
         mean_abs_angle=acc_t / max(n_moved, 1),

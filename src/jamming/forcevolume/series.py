@@ -5,16 +5,19 @@
 ``max_per_delta_z`` = c > 0, at most c steps of each Delta Z, spread evenly over the
 ladder (evenly in ln P). The figures need the distribution of V_f at each Delta Z over
 series, not every rung of one series (docs/stages/forcevolume.md). It writes the
-``forcevolume_series`` CSV (docs/contracts.md), one row per selected step (steps left out
-by the cap are not rows: they are not failures); ``load_forcevolume`` reads it back. Finished steps are saved at once in the one step store
+``forcevolume_series`` CSV (docs/contracts.md), one row per selected step; a selected
+step that fails is a row with NaN values and the reason in ``note``, a step left out by
+the cap is no row (it is no failure) and is named in the header line ``selection``
+(JSON: ``n_in_range``, ``n_selected``, ``skipped_by_cap``, the k of the left-out steps).
+``load_forcevolume`` reads it back. Finished steps are saved at once in the one step store
 of the package (``jamming.io.store.StepStore``), so a killed job resumes where it stopped;
 a rerun with other settings, or on another input file, is refused with the keys that
 differ (``resume=False``, ``--no-resume``, starts afresh). Every step draws from its own
 random stream (series seed, k), so a resumed series equals an uninterrupted one.
 
-The file: columns ``COLUMNS`` (one row per step, sorted by P), header lines ``d``, ``N``,
-``seed`` (of the rigidity series), ``settings`` (the :class:`SeriesSettings`, JSON) and the
-provenance. This module computes no solid angle itself and knows nothing of packings
+The file: columns ``COLUMNS`` (one row per selected step, sorted by P), header lines
+``d``, ``N``, ``seed`` (of the rigidity series), ``settings`` (the :class:`SeriesSettings`,
+JSON), ``selection`` (JSON, above) and the provenance. This module computes no solid angle itself and knows nothing of packings
 beyond an orthonormal SSS basis per step.
 """
 
@@ -278,7 +281,15 @@ def forcevolume_series(
             settings.max_delta_z,
             settings.max_per_delta_z,
         )
-        n_range = sum(0 <= int(s[2]) <= settings.max_delta_z for s in steps)
+        in_range = [0 <= int(s[2]) <= settings.max_delta_z for s in steps]
+        n_range = sum(in_range)
+        selection = {
+            "n_in_range": int(n_range),
+            "n_selected": int(chosen.sum()),
+            "skipped_by_cap": sorted(
+                int(s[0]) for s, r, c in zip(steps, in_range, chosen) if r and not c
+            ),
+        }
         if log is not None and settings.max_per_delta_z:
             log(
                 f"{int(chosen.sum())} of the {n_range} steps with Delta Z <="
@@ -299,7 +310,9 @@ def forcevolume_series(
                     f"{row['log_V_f']:.4f} +- {row['log_V_f_err']:.2g} ({row['method']}, "
                     f"{row['seconds']:.2f} s){' NOTE: ' + row['note'] if row['note'] else ''}"
                 )
-        write_forcevolume(out_path, pd.DataFrame(rows, columns=COLUMNS), system, settings, record)
+        write_forcevolume(
+            out_path, pd.DataFrame(rows, columns=COLUMNS), system, settings, record, selection
+        )
         store.discard()
     return load_forcevolume(out_path)
 
@@ -321,8 +334,9 @@ class ForceVolumeSeries:
     """A ``forcevolume_series`` file.
 
     ``attrs``: ``d``, ``N``, ``seed`` (ints, of the rigidity series), ``settings`` (dict:
-    the :class:`SeriesSettings` fields) and ``provenance`` (dict of strings: every other
-    header line). ``table``: the ``COLUMNS``, sorted by P; use only rows with
+    the :class:`SeriesSettings` fields), ``selection`` (dict: ``n_in_range``,
+    ``n_selected``, ``skipped_by_cap``; None in a file written without it) and
+    ``provenance`` (dict of strings: every other header line). ``table``: the ``COLUMNS``, sorted by P; use only rows with
     ``converged`` True and finite ``log_V_f`` (``V_f`` may underflow to 0).
     """
 
@@ -337,9 +351,11 @@ def write_forcevolume(
     attrs: Mapping[str, Any],
     settings: SeriesSettings | Mapping | None,
     record: Mapping[str, str],
+    selection: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write a ``forcevolume_series`` CSV: ``table`` with the ``COLUMNS`` (sorted by P here),
-    ``attrs`` d, N, seed and ``settings`` as header lines, then the provenance ``record``."""
+    ``attrs`` d, N, seed, ``settings`` and ``selection`` (which steps the cap left out;
+    omitted when None) as header lines, then the provenance ``record``."""
     from jamming.io import canonical_json, write_csv
 
     missing = [c for c in COLUMNS if c not in table.columns]
@@ -350,6 +366,8 @@ def write_forcevolume(
         settings = asdict(settings)
     header = {key: str(value) for key, value in system.items()}
     header["settings"] = canonical_json(dict(settings or {}))
+    if selection is not None:
+        header["selection"] = canonical_json(dict(selection))
     header.update({key: value for key, value in record.items() if key not in header})
     frame = table[COLUMNS]
     if len(frame):
@@ -375,16 +393,21 @@ def load_forcevolume(path) -> ForceVolumeSeries:
     try:
         system = {key: int(header[key]) for key in ATTR_KEYS}
         settings = json.loads(header.get("settings", "{}"))
+        selection = json.loads(header["selection"]) if "selection" in header else None
     except ValueError as exc:
         raise FileFormatError(f"{path}: unreadable header line ({exc})") from None
     provenance = {
-        key: value for key, value in header.items() if key not in (*ATTR_KEYS, "settings")
+        key: value
+        for key, value in header.items()
+        if key not in (*ATTR_KEYS, "settings", "selection")
     }
     # a column of empty notes reads back as NaN floats
     frame["note"] = ["" if isinstance(v, float) and v != v else str(v) for v in frame["note"]]
     frame = frame.sort_values("P", kind="stable").reset_index(drop=True)
     return ForceVolumeSeries(
-        path, {**system, "settings": settings, "provenance": provenance}, frame
+        path,
+        {**system, "settings": settings, "selection": selection, "provenance": provenance},
+        frame,
     )
 
 

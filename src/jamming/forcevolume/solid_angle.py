@@ -139,9 +139,10 @@ def solid_angle(
         (rare_event and auto only while k <= reduce_max_dim, default 12, or m <= 4 k:
         beyond, the LPs cost more than the estimator saves, and it runs on every
         unique row);
-      zero_tol (default 0): rows whose largest absolute entry is <= zero_tol are dropped
-        as zero. Rows are never compared with each other: scaling a row does not change
-        the cone, so a row of 1e-13 next to rows of 1 is a constraint like any other.
+      zero_tol (default None: a zero row is refused with ValueError): rows whose largest
+        absolute entry is <= zero_tol are dropped as zero. Rows are never compared with
+        each other: scaling a row does not change the cone, so a row of 1e-13 next to
+        rows of 1 is a constraint like any other.
 
     Raises ValueError for bad input, ExactRefused when the exact method is over budget
     or Qhull fails, InsufficientHits when Monte Carlo saw too few hits.
@@ -156,7 +157,8 @@ def solid_angle(
     auto_exact_max_dim = int(options.pop("auto_exact_max_dim", 7))
     do_reduce = bool(options.pop("reduce", True))
     reduce_max_dim = int(options.pop("reduce_max_dim", REDUCE_MAX_DIM))
-    zero_tol = float(options.pop("zero_tol", 0.0))
+    zero_tol = options.pop("zero_tol", None)
+    zero_tol = None if zero_tol is None else float(zero_tol)
     rare_opts = options  # whatever is left goes to the rare-event sampler
     if method != "rare_event" and method != "auto" and rare_opts:
         raise ValueError(f"unknown options for method={method!r}: {sorted(rare_opts)}")
@@ -249,7 +251,7 @@ def solid_angle(
         lp, lse, d2 = _montecarlo(red.rows, rng, mc_samples, min_hits)
         ok = True
     else:
-        lp, lse, d2, ok = _rare_event(red.rows, rng, rare_opts)
+        lp, lse, d2, ok = _rare_event(red.rows, rng, {"interior": red.u, **rare_opts})
         if not ok:
             warnings.warn("solid_angle: the rare-event estimate did not converge", stacklevel=2)
     return make_result(lp, lse, k, chosen, start, ok, {**diag, **d2})

@@ -169,7 +169,21 @@ class StepStore:
             )
 
     def discard(self) -> None:
-        """Remove the folder once the stage's final output is written."""
+        """Remove the folder once the stage's final output is written.
+
+        The step files go first and ``settings.json`` last: a job killed while deleting
+        (a walltime limit; Snakemake then removes the output too) leaves a folder that
+        still names its settings, so the retry resumes from the steps that are left
+        instead of refusing "saved steps without settings.json".
+        """
+        if not self.folder.exists():
+            return
+        for path in sorted(self.folder.glob("k*.h5"), reverse=True):
+            path.unlink(missing_ok=True)
+        for path in self.folder.iterdir():
+            if path.name not in (SETTINGS_FILE, LOCK_FILE):
+                path.unlink() if path.is_file() else shutil.rmtree(path, ignore_errors=True)
+        (self.folder / SETTINGS_FILE).unlink(missing_ok=True)
         shutil.rmtree(self.folder, ignore_errors=True)
 
     # -- steps --------------------------------------------------------------------------

@@ -92,7 +92,26 @@ def validate_packing(positions, diameters, box_length) -> tuple[np.ndarray, np.n
             f"box_length={box_length:g} is too small for diameters up to {diameters.max():g}"
             " (expected box_length > 2 * largest diameter)"
         )
+    coincident = _coincident_pair(positions, box_length)
+    if coincident is not None:
+        i, j = coincident
+        raise ValueError(
+            f"particles {i} and {j} coincide (distance 0 under the minimum image, both at"
+            f" {positions[i].tolist()}): expected distinct positions (a contact normal is"
+            " undefined)"
+        )
     return positions, diameters, box_length
+
+
+def _coincident_pair(positions, box_length) -> tuple[int, int] | None:
+    """The first pair (i < j) at distance 0 under the minimum image, or None."""
+    wrapped = np.mod(positions, box_length)
+    wrapped[wrapped >= box_length] = 0.0  # mod can return L itself
+    pairs = cKDTree(wrapped, boxsize=box_length).query_pairs(r=0.0, output_type="ndarray")
+    if len(pairs) == 0:
+        return None
+    first = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))[0]]
+    return int(first[0]), int(first[1])
 
 
 def find_contacts(positions, diameters, box_length) -> Contacts:

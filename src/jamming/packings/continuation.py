@@ -47,12 +47,13 @@ from jamming.packings.newton import (
     wrap_into_box,
 )
 from jamming.packings.potential import mean_particle_volume, packing_fraction
-from jamming.packings.precise import accumulate_forces
+from jamming.packings.precise import accumulate_forces, pair_geometry
 from jamming.packings.secant import Trial, options_of, target_pressure
 
 __all__ = ["CORRECTOR_ITERATIONS", "Response", "continue_step", "linear_response"]
 
 CORRECTOR_ITERATIONS = 10  # Newton iterations of one corrector before the fallback
+RATTLER_PASSES = 4  # passes of the predictor's move of rattlers out of contact
 
 
 @dataclass
@@ -98,21 +99,7 @@ def linear_response(hi, lo, diameters, box_length, skin: float, factor=None) -> 
     # f = 2 (1 - r/s) / s with s = lambda s_0: s df/ds = -2/s + 4 r/s^2
     g = -2.0 / s + 4.0 * r / s**2
     dx = factor.solve(accumulate_forces(n, candidates, use, g, state.normal))
-    # A rattler's solution rides on the small spring that keeps its block regular (it
-    # would slide far, or stay where stable particles move into it): it moves with the
-    # stable particles it touches instead, and stays put where it touches none.
-    rattler = ~state.stable
-    if rattler.any():
-        dx[rattler] = 0.0
-        ends = state.pairs
-        sums = np.zeros_like(dx)
-        count = np.zeros(n)
-        for a, b in ((0, 1), (1, 0)):
-            mine = rattler[ends[:, a]] & state.stable[ends[:, b]]
-            np.add.at(sums, ends[mine, a], dx[ends[mine, b]])
-            np.add.at(count, ends[mine, a], 1.0)
-        moved = count > 0
-        dx[moved] = sums[moved] / count[moved, None]
+    _rattler_response(dx, state, diameters)
     pairs = candidates[use]
     dr = np.einsum("ij,ij->i", state.normal[use], dx[pairs[:, 1]] - dx[pairs[:, 0]])
     # W = sum f r over the stable network (the rattlers' part stays ~0):
@@ -124,6 +111,93 @@ def linear_response(hi, lo, diameters, box_length, skin: float, factor=None) -> 
     phi = packing_fraction(diameters, box_length, d)
     dP_dlambda = d * P + vp * dW / (d * volume)
     return Response(hi, lo, state, factor, dx, P, phi, dP_dlambda / (d * phi))
+
+
+def _rattler_response(dx, state, diameters) -> None:
+    """dx/dlambda of the rattlers, in place: each keeps the gaps to the stable particles
+    it touches (r - s constant to first order: n.(dx_j - dx_i) = s_ij per unit lambda,
+    the minimum-norm solution of those <= d equations); one that touches none stays put.
+
+    Why: a rattler's own solution rides on the small spring that keeps its block
+    regular, so it would slide far, or stay where stable particles move into it. (The
+    tangent of a contact of zero force is only first order: where the prediction still
+    leaves a rattler overlapping, :func:`_clear_rattlers` moves it out.)
+    """
+    rattler = ~state.stable
+    if not rattler.any():
+        return
+    dx[rattler] = 0.0
+    pairs = state.pairs
+    # the network's pairs are a subset of the candidates: their normals and distances
+    i, j = pairs[:, 0], pairs[:, 1]
+    rows = np.flatnonzero(state.mask)
+    normal = state.normal[rows]
+    s = 0.5 * (diameters[i] + diameters[j])
+    # both orientations: the rattler first, then the stable particle it touches, and the
+    # unit vector from the rattler to it
+    first = rattler[i] & state.stable[j]
+    second = rattler[j] & state.stable[i]
+    who = np.concatenate([i[first], j[second]])
+    other = np.concatenate([j[first], i[second]])
+    towards = np.concatenate([normal[first], -normal[second]])
+    gap = np.concatenate([s[first], s[second]])
+    for particle in np.unique(who):
+        here = who == particle
+        rhs = np.einsum("ij,ij->i", towards[here], dx[other[here]]) - gap[here]
+        dx[particle] = np.linalg.lstsq(towards[here], rhs, rcond=None)[0]
+
+
+def _clear_rattlers(hi, lo, diameters, box_length, rattler, skin, clearance):
+    """Move each rattler that a predicted packing leaves overlapping other particles
+    back out of contact (r = s (1 + clearance) on those pairs, the minimum-norm move;
+    two rattlers in contact share it): in the minimum a rattler carries no force, so
+    wherever the stable particles moved into it, it was pushed. (Just out of contact
+    rather than touching, r = s: a pair at r = s flickers in and out of Newton's active
+    set, and each flicker damps a step.)
+
+    Why: on the isostatic branch at N = 1024, d = 3 the predicted positions of the
+    stable particles are good to ~3e-11 (second order), but a rattler the stable
+    particles move into was left 1e-7 inside one: a predicted residual of 1 instead
+    of ~1e-6. And an overlapping pair of rattlers is, for Newton, a force held only by
+    the small regularising spring of their blocks: its first step flung them into
+    their neighbours. Either cost two to five Newton iterations every other step.
+    """
+    if not rattler.any():
+        return hi, lo
+    candidates = build_pairs(hi, diameters, float(box_length), skin)
+    # the pairs a rattler is in: with a stable particle (the rattler moves the whole
+    # gap) and with another rattler (each moves half of it)
+    involved = candidates[rattler[candidates[:, 0]] | rattler[candidates[:, 1]]]
+    if not len(involved):
+        return hi, lo
+    ends, sign, share = [], [], []
+    for a, direction in ((0, -1.0), (1, 1.0)):  # the normal points from end 0 to end 1
+        mine = rattler[involved[:, a]]
+        both = rattler[involved[:, 0]] & rattler[involved[:, 1]]
+        ends.append(np.flatnonzero(mine))
+        sign.append(np.full(mine.sum(), -direction))  # from the rattler to the other
+        share.append(np.where(both[mine], 0.5, 1.0))
+    rows, sign, share = np.concatenate(ends), np.concatenate(sign), np.concatenate(share)
+    who = np.concatenate([involved[ends[0], 0], involved[ends[1], 1]])
+    s = 0.5 * (diameters[involved[rows, 0]] + diameters[involved[rows, 1]])
+    held = np.zeros(len(rows), dtype=bool)  # pairs the rattler is kept clear of
+    # Moving a rattler out of one particle can push it into another of its cage: a few
+    # passes, each keeping the pairs cleared before at their clearance.
+    for _ in range(RATTLER_PASSES):
+        overlap, _, normal = pair_geometry(hi, lo, diameters, float(box_length), involved)
+        hit = overlap[rows] > 0
+        if not hit.any():
+            break
+        held |= hit
+        towards = sign[:, None] * normal[rows]  # rattler -> other
+        # r shrinks by towards . move: towards . move = -depth gives r = s (1 + clearance)
+        depth = share * (overlap[rows] + clearance) * s
+        move = np.zeros_like(hi)
+        for particle in np.unique(who[hit]):
+            here = held & (who == particle)
+            move[particle] = np.linalg.lstsq(towards[here], -depth[here], rcond=None)[0]
+        hi, lo = dd_add(hi, lo, move)
+    return hi, lo
 
 
 def _phi_step(dP: float, slope: float, curvature: float) -> float:
@@ -205,6 +279,10 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
     d = settings.d
     options = options_of(settings)
     fire_first = dataclasses.replace(options, newton_first_below=0.0)
+    # a rattler pushed by the prediction is put this far (relative) out of contact: far
+    # below the stable contacts' overlaps, far above the positions' resolution
+    touching = response.state.overlap[response.state.mask]
+    clearance = 0.1 * float(np.median(touching)) if len(touching) else 0.0
     base_hi, base_lo = response.hi, response.lo
     base_D, base_phi, base_P = D0, response.phi, response.P
     delta = _phi_step(P_target - base_P, slope, curvature)
@@ -221,25 +299,37 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
             second = bend * (scale - 1.0) ** 2
             if np.abs(second).max() < np.abs(move).max():  # else no Taylor series
                 move = move + second
-        hi, lo = dd_add(base_hi, base_lo, move)
-        # one factorisation at most (where CG on the previous packing's does not
-        # converge); it then preconditions the rest of the step
-        workspace = {"preconditioner": preconditioner, "max_factorizations": 1, "recycle": True}
-        hi, lo, state, its, ok = newton_polish(
-            hi,
-            lo,
-            D,
-            L,
-            settings.residual_tolerance,
-            CORRECTOR_ITERATIONS,
-            options.max_contact_changes,
-            options.skin / 6,
-            0.0,
-            workspace,
-        )
-        counts["newton_iterations"] += its
-        counts["factorizations"] += workspace["factorizations"]
-        preconditioner = workspace.get("factor", preconditioner)
+        raw = dd_add(base_hi, base_lo, move)
+        cleared = _clear_rattlers(*raw, D, L, ~response.state.stable, skin, clearance)
+        # Newton from the prediction with its rattlers cleared; where that fails, from
+        # the prediction as it was (a rattler in a tight cage can be cleared into a
+        # worse start: d=3, N=1024, seed=1, 20 per decade, k=-111), then the fallback
+        starts = [cleared] if cleared[0] is raw[0] else [cleared, raw]
+        for hi, lo in starts:
+            # one factorisation at most (where CG on the previous packing's does not
+            # converge); it then preconditions the rest of the step
+            workspace = {
+                "preconditioner": preconditioner,
+                "max_factorizations": 1,
+                "recycle": True,
+            }
+            hi, lo, state, its, ok = newton_polish(
+                hi,
+                lo,
+                D,
+                L,
+                settings.residual_tolerance,
+                CORRECTOR_ITERATIONS,
+                options.max_contact_changes,
+                options.skin / 6,
+                0.0,
+                workspace,
+            )
+            counts["newton_iterations"] += its
+            counts["factorizations"] += workspace["factorizations"]
+            preconditioner = workspace.get("factor", preconditioner)
+            if ok:
+                break
         if not ok:
             fallbacks += 1
             try:

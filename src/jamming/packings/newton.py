@@ -321,6 +321,12 @@ def newton_polish(
     ``"factorizations"`` and ``"pcg_iterations"`` count the work, and Newton gives up
     rather than factorise past ``"max_factorizations"`` (if given). With ``"recycle"``
     set, each new factorisation becomes the preconditioner of the solves after it.
+
+    Diagnostics (why a step fell back to FIRE): on failure ``"failure"`` names the
+    reason (``"iterations"``, ``"factorizations"``, ``"line search"``, ``"contact
+    changes"``, ``"singular"``, ...); ``"indefinite"`` counts factorisations with a
+    negative pivot (a network that is a saddle); with a list ``"trace"`` in it, one
+    record per Newton step (residual, step length, descent, contacts opened/closed).
     """
     workspace = {} if workspace is None else workspace
     workspace.setdefault("factorizations", 0)
@@ -345,6 +351,7 @@ def newton_polish(
         if true.residual <= tolerance:
             return hi, lo, true, iterations, True
         if iterations >= max_iterations or not network.stable.any():
+            workspace["failure"] = "iterations" if network.stable.any() else "no stable network"
             return hi, lo, true, iterations, False
         # Reuse the last factorisation while the dofs are the same and the previous
         # step converged fast (chord Newton): a solve costs far less than a factorisation.
@@ -365,18 +372,23 @@ def newton_polish(
                 reused = True  # an inexact step: the line search may refactorise
         if dx is None and not reused:
             if workspace["factorizations"] >= workspace.get("max_factorizations", np.inf):
+                workspace["failure"] = "factorizations"
                 return hi, lo, true, iterations, False
             try:
                 factor = Factor(hi, diameters, box_length, network)
+                workspace["factorizations"] += 1
+                if factor.negative:  # diagnostics: an indefinite network (a saddle)
+                    workspace["indefinite"] = workspace.get("indefinite", 0) + 1
             except (RuntimeError, ValueError):  # singular factor
+                workspace["failure"] = "singular"
                 return hi, lo, true, iterations, False
             workspace["factor"] = factor
-            workspace["factorizations"] += 1
             if workspace.get("recycle"):  # later solves: CG preconditioned by this one
                 preconditioner, pcg_works = factor, True
         if dx is None:
             dx = factor.solve(network.forces)
         if not np.all(np.isfinite(dx)):
+            workspace["failure"] = "not finite"
             return hi, lo, true, iterations, False
         iterations += 1
         # Line search. On the same active set, the force norm must fall (Newton on a
@@ -409,11 +421,26 @@ def newton_polish(
             if accepted:
                 break
             t *= 0.5
-        else:
+        if "trace" in workspace:  # diagnostics: one record per Newton step
+            workspace["trace"].append(
+                dict(
+                    residual=true.residual,
+                    t=t if accepted else 0.0,
+                    descent=float(np.sum(network.forces * dx)),
+                    same_set=bool(np.array_equal(trial.mask, network.mask)),
+                    opened=int(np.count_nonzero(network.mask & ~trial.mask)),
+                    closed=int(np.count_nonzero(trial.mask & ~network.mask)),
+                    reused=bool(reused),
+                    negative=None if factor is None else factor.negative,
+                    changed=candidates[network.mask != trial.mask][:4].tolist(),
+                )
+            )
+        if not accepted:
             if reused:  # the stale Jacobian was not good enough: refactorise and retry
                 last_ratio = 1.0
                 pcg_works = False
                 continue
+            workspace["failure"] = "line search"
             return hi, lo, true, iterations, False
         first, second = two_largest_displacements_sq(new_hi, reference)
         if first_update_needed(first, second, skin):
@@ -427,6 +454,7 @@ def newton_polish(
         if new_true.stable_key != network.stable_key:
             changes += 1
             if changes > max_contact_changes:
+                workspace["failure"] = "contact changes"
                 return hi, lo, new_true, iterations, False
         true = network = new_true
 

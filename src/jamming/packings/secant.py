@@ -48,6 +48,10 @@ class BranchEndError(ConvergenceError):
 
 
 BRANCH_END_BASES = 3  # successive jammed packings whose decompression unjams: the branch ends
+# A trial whose minimisation fails with a residual below this stalled in Newton's polish
+# (FIRE alone stops at 1e-4..1e-7; an unjammed trial ends with zero energy, no error):
+# a jammed packing, not a bound on the branch.
+STALLED_POLISH = 1e-6
 
 
 def scale_to(diameters: np.ndarray, phi_from: float, phi_to: float, d: int) -> np.ndarray:
@@ -140,6 +144,7 @@ def target_pressure(
     fire_its = newton_its = pair_evals = factorizations = 0
     last = "no trial"
     unjammed = None  # the last unjammed trial: where a re-jam starts
+    stalled = 0
     for attempt in range(1, settings.max_adjustments + 1):
         if unjammed_phi is not None and unjammed_base == base_id and phi <= unjammed_phi:
             phi = 0.5 * (unjammed_phi + base_phi)
@@ -162,6 +167,14 @@ def target_pressure(
             trial = None
             phi = packing_fraction(D, L, d)
             last = f"last trial phi={phi:.10g} did not minimise: {exc}"
+            if exc.residual <= STALLED_POLISH:
+                # jammed, and Newton got close but stalled (a contact at r = s flickers
+                # in and out of its active set): no bound, a smaller step from the base,
+                # whose end lies off that coincidence (d=3, N=1024, seed=0, k=-379 on the
+                # continuation's path: three such trials ended the way down at Delta Z=7)
+                phi = 0.5 * (phi + base_phi)
+                stalled += 1
+                continue
         else:
             trial = Trial(result, D, L, d)
             fire_its += result.fire_iterations
@@ -215,5 +228,5 @@ def target_pressure(
             phi = phi * 1.01
     raise ConvergenceError(
         f"{describe(settings, P_target)}: pressure not reached in {settings.max_adjustments}"
-        f" density adjustments ({last})"
+        f" density adjustments ({last}; {stalled} trials stalled in Newton's polish)"
     )

@@ -18,11 +18,19 @@ This module must not run the ladder or compute anything from the packings.
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from jamming.io import canonical_json, hdf5_atomic, open_hdf5, read_hdf5_provenance
+from jamming.io import (
+    FileFormatError,
+    canonical_json,
+    hdf5_atomic,
+    open_hdf5,
+    read_hdf5_provenance,
+    require_finite,
+)
 from jamming.packings.minimize import extended_positions
 
 __all__ = [
@@ -189,6 +197,30 @@ def _open(path: Path):
     return open_hdf5(path, KIND)
 
 
+@contextmanager
+def _layout(path: Path, what: str):
+    """A missing group, dataset or attribute (a file of the right kind but not written
+    by :func:`write_series`) as a one-line FileFormatError naming the file."""
+    try:
+        yield
+    except KeyError as exc:
+        raise FileFormatError(
+            f"{path}: {what}: missing {exc.args[0] if exc.args else 'entry'}; not a packings"
+            " series as write_series lays it out (rerun the packings stage)"
+        ) from None
+
+
+def _checked_step(path: Path, k: int, step: dict) -> dict:
+    """``step`` with its arrays and box length checked finite (naming file and step)."""
+    for name in ARRAY_FIELDS:
+        if name in step:
+            step[name] = require_finite(step[name], path, f"{name} of ladder step k={k}")
+    if "box_length" in step:
+        box = float(require_finite(step["box_length"], path, f"box_length of ladder step k={k}"))
+        step["box_length"] = box
+    return step
+
+
 def _plain(value):
     if isinstance(value, bytes):
         return value.decode()
@@ -210,11 +242,13 @@ class PackingSeries:
         import pandas as pd
 
         self.path = Path(path)
-        with _open(self.path) as f:
+        with _open(self.path) as f, _layout(self.path, "reading the step table"):
             self.attrs = {key: _plain(value) for key, value in f.attrs.items()}
             self.attrs["provenance"] = read_hdf5_provenance(f)
             table = f["table"][()]
             events = f["events"][()] if "events" in f else np.zeros(0, dtype=list(EVENT_FIELDS))
+            if "k" not in (table.dtype.names or ()):
+                raise KeyError("the column k of the step table")
         self.attrs["settings"] = self._settings()
         self.table = pd.DataFrame(table).sort_values("P").reset_index(drop=True)
         self.events = pd.DataFrame(events)
@@ -236,15 +270,24 @@ class PackingSeries:
 
     def _group(self, f, k: int):
         name = step_name(int(k))
-        if name not in f["steps"]:
+        with _layout(self.path, f"reading ladder step k={k}"):
+            steps = f["steps"]
+        if name not in steps:
             raise KeyError(f"{self.path}: no ladder step k={k} (steps: {sorted(self.ks)})")
-        return f["steps"][name]
+        return steps[name]
+
+    def _arrays(self, k: int, names) -> dict:
+        with _open(self.path) as f:
+            g = self._group(f, k)  # a step not in the file: KeyError
+            with _layout(self.path, f"reading ladder step k={k}"):
+                step = {name: g[name][()] for name in names}
+                step["box_length"] = g.attrs["box_length"]
+        return _checked_step(self.path, k, step)
 
     def packing(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
         """(positions (N, d) float64, diameters (N,), box_length) of step k."""
-        with _open(self.path) as f:
-            g = self._group(f, k)
-            return g["positions"][()], g["diameters"][()], float(g.attrs["box_length"])
+        step = self._arrays(k, ("positions", "diameters"))
+        return step["positions"], step["diameters"], step["box_length"]
 
     def packing_extended(self, k: int) -> tuple[np.ndarray, np.ndarray, float]:
         """As :meth:`packing`, positions as longdouble positions + positions_lo.
@@ -253,14 +296,16 @@ class PackingSeries:
         force balance to ~1e-12 at P >= 1e-6; the exact double-double pair is in
         :meth:`step` and :func:`jamming.packings.minimize.contact_forces` uses it.
         """
-        with _open(self.path) as f:
-            g = self._group(f, k)
-            x = extended_positions(g["positions"][()], g["positions_lo"][()])
-            return x, g["diameters"][()], float(g.attrs["box_length"])
+        step = self._arrays(k, ("positions", "positions_lo", "diameters"))
+        x = extended_positions(step["positions"], step["positions_lo"])
+        return x, step["diameters"], step["box_length"]
 
     def step(self, k: int) -> dict:
         with _open(self.path) as f:
-            return _read_step_group(self._group(f, k))
+            g = self._group(f, k)
+            with _layout(self.path, f"reading ladder step k={k}"):
+                step = _read_step_group(g)
+        return _checked_step(self.path, k, step)
 
 
 def load_series(path: str | Path) -> PackingSeries:

@@ -1,0 +1,43 @@
+# The medium scene: the paper's four dimensions at two sizes, m = 50 as in the paper.
+#   snakemake --cores 2 --configfile configs/medium.yaml
+# Meant for 90 minutes on 2 cores; the calibrated cost model (`jamming cluster-estimate
+# configs/medium.yaml`, docs/cluster.md) puts it at several times that, most of it the
+# four d = 5, N = 1024 ladders (the ladder's cost per step at that size is the packings
+# stage's to bring down); without them the rest fits the 90 minutes.
+# Two N per d give the claims in N: P_c and delta z_c independent of N (a slope in ln N),
+# gamma and h_f falling with N.
+scene: medium
+seeds: [0, 1, 2, 3]
+systems:
+  - {d: 2, N: 256}
+  - {d: 2, N: 1024}
+  - {d: 3, N: 256}
+  - {d: 3, N: 1024}
+  - {d: 4, N: 256}
+  - {d: 4, N: 1024}
+  # d = 5 at N = 144 as in the default scene (the smallest N whose box stays wider than
+  # two diameters up to P_max; config.yaml), and at N = 1024.
+  - {d: 5, N: 144}
+  - {d: 5, N: 1024}
+packing:
+  P_start: 1.0e-2
+  # 0.316 is the first rung above 0.3 at 20 per decade
+  P_max: 3.2e-1
+  P_min: 1.0e-8
+  n_per_decade: 20
+localpressure:
+  # the paper's cluster size; 1000 clusters per step as in the default scene
+  m: 50
+  n_clusters: 1000
+forcevolume:
+  # As the default scene: every Delta Z up to 16, at most 2 steps per Delta Z per series.
+  max_delta_z: 16
+  max_per_delta_z: 2
+  exact_max_delta_z: 6
+  n_runs: 3
+  n_particles: 400
+rigidity:
+  # the SSS basis only where the force volume uses it
+  sss_max_delta_z: 16
+figures:
+  main_system: {d: 3, N: 256}
