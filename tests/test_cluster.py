@@ -489,10 +489,9 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=False,
-    reason="jamming.io.StepStore.discard is not atomic: a job killed at its limit while it"
-    " removes its finished step store (after writing the output, which Snakemake then"
-    " deletes) leaves steps without settings.json, and the retry refuses to resume"
-    " (seen 2026-12-15 on the one-node cluster, attempt 3 of this test)",
+    reason="not yet seen passing end to end: on 2026-12-15 a job killed at its limit while"
+    " it removed its finished step store left steps without settings.json and the retry"
+    " refused; StepStore.discard now removes settings.json last (tests/test_store.py)",
 )
 def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path):
     """The 24 h limit scaled down to SLURM's smallest, one minute: a ladder job that needs
@@ -510,8 +509,9 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
     scene["seeds"] = [0]
     scene["systems"] = [{"d": 3, "N": 32}]
-    # ~3500 small steps (each writes its checkpoint): over a minute here
-    scene["packing"]["n_per_decade"] = 1000
+    # ~17,000 small steps (each writes its checkpoint): over a minute here (3,500 took
+    # 15 s once the ladder's continuation landed)
+    scene["packing"]["n_per_decade"] = 5000
     config = tmp_path / "walltime.yaml"
     config.write_text(yaml.safe_dump(scene))
     target = "results/packings/d3/N32/seed0.h5"

@@ -1,6 +1,8 @@
 """The sparse route's factorizations of K = R'^T R' (jamming.rigidity.cholesky, .ordering,
 .kernel): the nested dissection against its separator property, the multifrontal
-Cholesky against scipy and the Numba extend-add against numpy, both factorizations
+Cholesky against scipy and the Numba extend-add against numpy (also on trees with
+children that own no pivots or reach nothing later, and on a d = 5 step whose dissection
+leaves the pinned particle alone in a leaf), its refusal of invalid trees, both factorizations
 against the dense SVD on real and pruned networks (span distance, singular values), the
 counting on rigid and floppy networks, the failure modes (a singular or indefinite K, a
 factorisation that fails twice) and the option switch.
@@ -128,6 +130,51 @@ def test_multifrontal_refuses_an_indefinite_matrix(packing):
     box = packing("2d_polyuniform_N64_Lp-1.0.nc", 0)[2]
     with pytest.raises(NotPositiveDefinite, match="not positive definite"):
         dissection_factor(K - 1e-3 * sp.identity(K.shape[0]), graph, coords, box, d)
+
+
+def test_multifrontal_assembles_children_without_pivots_or_update():
+    # A tree whose leaf 0 owns no pivots (as the pinned particle 0 alone in a leaf leaves
+    # it) and whose leaf 1 couples to nothing later (a part that misses its separator):
+    # both are children of the root and must assemble as empty updates (the old factor
+    # kept no update for them and failed with KeyError at the root).
+    path = sp.diags([-np.ones(3), 3 * np.ones(4), -np.ones(3)], [-1, 0, 1])
+    K = sp.block_diag([[[4.0, 1.0], [1.0, 5.0]], path]).tocsc()  # rows 0-1 apart
+    start, parent = np.array([0, 0, 2, 4, 6]), np.array([3, 3, 3, -1])
+    factor = MultifrontalCholesky(K, np.arange(6), start, parent)
+    assert [u.size for u in factor.update] == [0, 0, 1, 0]
+    B = np.random.default_rng(1).standard_normal((6, 2))
+    np.testing.assert_allclose(factor.solve(B), np.linalg.solve(K.toarray(), B), rtol=1e-12)
+
+
+def test_multifrontal_refuses_an_invalid_tree():
+    K = sp.csc_matrix(np.array([[2.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 2.0]]))
+    with pytest.raises(ValueError, match="later node"):
+        MultifrontalCholesky(K, np.arange(3), np.array([0, 1, 3]), np.array([0, -1]))
+    # Rows 0 and 2 as siblings under 1 is valid; 0 and 1 as siblings under 2 is not (0-1).
+    with pytest.raises(ValueError, match="not a valid assembly tree"):
+        MultifrontalCholesky(K, np.arange(3), np.array([0, 1, 2, 3]), np.array([2, 2, -1]))
+
+
+def test_d5_step_with_the_pinned_particle_alone_in_a_leaf(test_data):
+    # Step k = +5 of the d = 5, N = 144, seed 5 series: the geometric dissection puts
+    # particle 0 alone in leaf 0, which pinning leaves without pivots (KeyError: 0 in the
+    # old multifrontal factor). Both factorizations must agree with the dense SVD.
+    step = np.load(test_data / "rigidity_d5_N144_seed5_k+5.npz")
+    positions, diameters, box = step["positions"], step["diameters"], float(step["box_length"])
+    graph, coords, _, _ = network_of(positions, diameters, box)
+    diss = nested_dissection(graph, coords, box)
+    check_dissection(graph, diss)
+    assert diss.order[diss.start[0]] == 0 and diss.start[1] - diss.start[0] == 1
+    assert diss.parent[0] >= 0  # leaf 0 is a child, so its (empty) update is assembled
+    dense = rg.analyze(positions, diameters, box, method="dense", n_singular=4)
+    for factorization in FACTORIZATIONS:
+        run = rg.analyze(
+            positions, diameters, box, method="sparse", n_singular=4, factorization=factorization
+        )
+        assert run.rank == dense.rank and run.n_sss == dense.n_sss and run.flag == dense.flag
+        np.testing.assert_allclose(run.singular_values, dense.singular_values, rtol=1e-9)
+        if dense.sss is not None:
+            assert rg.span_distance(run.sss, dense.sss) < 1e-12
 
 
 def test_multifrontal_refuses_a_permutation_that_does_not_cover_k():

@@ -97,6 +97,9 @@ class MultifrontalCholesky:
         self.parent = np.asarray(parent, dtype=np.int64)
         if self.perm.size != n or self.start[-1] != n:
             raise ValueError(f"perm and start must cover all {n} rows of K")
+        nodes = np.arange(self.parent.size)
+        if np.any((self.parent >= 0) & (self.parent <= nodes)):
+            raise ValueError("parent must be -1 or a later node (children before parents)")
         Kp = K[self.perm][:, self.perm].tocsc()
         Kp.sort_indices()
         self.update = _structure(Kp, self.start, self.parent)
@@ -130,6 +133,11 @@ class MultifrontalCholesky:
             for c in children[t]:
                 Uc, C = pending.pop(c)
                 k = int(np.searchsorted(Uc, e))  # the first k of Uc are pivots of t
+                if k and Uc[0] < s:
+                    raise ValueError(
+                        f"node {c} reaches row {Uc[0]} before the pivots of its parent {t}"
+                        " (not a valid assembly tree)"
+                    )
                 piv, upd = Uc[:k] - s, np.searchsorted(U, Uc[k:])
                 if k:
                     extend_add(FPP, piv, piv, C, 0, 0, True)
@@ -146,7 +154,11 @@ class MultifrontalCholesky:
             if u and p:
                 FUP = dtrsm(1.0, L, FUP, side=1, lower=1, trans_a=1, overwrite_b=1)
                 FUU = dsyrk(-1.0, FUP, beta=1.0, c=FUU, trans=0, lower=1, overwrite_c=1)
-            if u:
+            if self.parent[t] >= 0:
+                # Every child leaves an update for its parent, even an empty one: a node
+                # without pivots (the pinned particle 0 alone in a leaf) or not coupled to
+                # anything later (a part that does not touch its separator) still appears
+                # in its parent's child list.
                 pending[t] = (U, FUU)
             self._pivot_blocks.append(L)
             self._below_blocks.append(FUP)
