@@ -52,6 +52,11 @@ BRANCH_END_BASES = 3  # successive jammed packings whose decompression unjams: t
 # (FIRE alone stops at 1e-4..1e-7; an unjammed trial ends with zero energy, no error):
 # a jammed packing, not a bound on the branch.
 STALLED_POLISH = 1e-6
+# ...but only this many times per step: after that many halvings (1/16 of the first
+# step) the stall is not a coincidence of where the step ends, and the trial counts as
+# not minimising, as any other (d=3, N=256, seed=1, k=-53 of the default scene: 24
+# stalled halvings used up every adjustment and failed the job)
+MAX_STALLED_HALVINGS = 4
 
 
 def scale_to(diameters: np.ndarray, phi_from: float, phi_to: float, d: int) -> np.ndarray:
@@ -167,7 +172,7 @@ def target_pressure(
             trial = None
             phi = packing_fraction(D, L, d)
             last = f"last trial phi={phi:.10g} did not minimise: {exc}"
-            if exc.residual <= STALLED_POLISH:
+            if exc.residual <= STALLED_POLISH and stalled < MAX_STALLED_HALVINGS:
                 # jammed, and Newton got close but stalled (a contact at r = s flickers
                 # in and out of its active set): no bound, a smaller step from the base,
                 # whose end lies off that coincidence (d=3, N=1024, seed=0, k=-379 on the
