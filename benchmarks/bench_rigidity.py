@@ -302,7 +302,7 @@ def fill_rows(positions, diameters, box):
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     from jamming import rigidity as rg
-    from jamming.rigidity.ordering import nested_dissection, particle_graph
+    from jamming.linalg.ordering import nested_dissection, particle_graph
 
     net = rg.contact_network(positions, diameters, box)
     R = rg.rigidity_matrix(net.pairs, net.normals, net.stable)

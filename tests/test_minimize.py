@@ -112,6 +112,45 @@ def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
     )
 
 
+@pytest.mark.parametrize("d,phi", [(3, 0.68), (4, 0.5)])
+def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
+    """Above MULTIFRONTAL_MIN_DOFS (d >= 3) the Newton matrix is factored by the
+    multifrontal Cholesky: at a minimum its solves equal SuperLU's to round-off and it
+    reports no negative eigenvalue; on a saddle (the random start) it gives way to
+    SuperLU, whose pivots count the same negative eigenvalues as before."""
+    import jamming.packings.newton as newton
+    from jamming.packings.neighbors import build_pairs
+
+    x, diam, box = random_start(d, 64, phi, seed=6)
+    r = minimize(x, diam, box)
+    rhs = np.random.default_rng(0).normal(size=x.shape)
+    factors = {}
+    for threshold in (10**9, 0):
+        monkeypatch.setattr(newton, "MULTIFRONTAL_MIN_DOFS", threshold)
+        for name, (hi, lo) in {
+            "start": (x, None),
+            "minimum": (r.positions, r.positions_lo),
+        }.items():
+            lo = np.zeros_like(hi) if lo is None else lo
+            pairs = build_pairs(hi, diam, box, 0.05 * diam.min())
+            state = newton.network_state(hi, lo, diam, box, pairs)
+            factors[threshold, name] = newton.Factor(hi, diam, box, state)
+    lu, mf = factors[10**9, "minimum"], factors[0, "minimum"]
+    assert (lu.method, mf.method) == ("superlu", "multifrontal")
+    assert lu.negative == mf.negative == 0
+    ref = lu.solve(rhs)
+    assert np.abs(mf.solve(rhs) - ref).max() <= 1e-12 * np.abs(ref).max()
+    saddle_lu, saddle = factors[10**9, "start"], factors[0, "start"]
+    assert saddle.method == "superlu" and saddle.negative == saddle_lu.negative > 0
+    # the whole minimisation with the multifrontal factor: the same minimum
+    monkeypatch.setattr(newton, "MULTIFRONTAL_MIN_DOFS", 0)
+    again = minimize(x, diam, box)
+    assert again.residual <= 1e-10
+    np.testing.assert_allclose(
+        again.positions + again.positions_lo, r.positions + r.positions_lo, atol=1e-9
+    )
+
+
 def test_kernels_per_dimension_have_names_of_their_own():
     """Same-named closures got symbols differing only by a per-process counter, so a
     cached kernel could link against another dimension's (FIRE went astray after a

@@ -1,5 +1,5 @@
-"""The sparse route's factorizations of K = R'^T R' (jamming.rigidity.cholesky, .ordering,
-.kernel): the nested dissection against its separator property, the multifrontal
+"""The sparse route's factorizations of K = R'^T R' (jamming.linalg.cholesky, .ordering,
+jamming.rigidity.kernel): the nested dissection against its separator property, the multifrontal
 Cholesky against scipy and the Numba extend-add against numpy (also on trees with
 children that own no pivots or reach nothing later, and on a d = 5 step whose dissection
 leaves the pinned particle alone in a leaf), its refusal of invalid trees, both factorizations
@@ -15,10 +15,10 @@ import pytest
 import scipy.sparse as sp
 
 from jamming import rigidity as rg
+from jamming.linalg.cholesky import MultifrontalCholesky, NotPositiveDefinite, extend_add
+from jamming.linalg.ordering import check_dissection, nested_dissection, particle_graph
 from jamming.packings.contacts import shrink_to_delta_z
 from jamming.rigidity import kernel
-from jamming.rigidity.cholesky import MultifrontalCholesky, NotPositiveDefinite, extend_add
-from jamming.rigidity.ordering import check_dissection, nested_dissection, particle_graph
 
 FACTORIZATIONS = ["multifrontal", "superlu"]
 
@@ -69,7 +69,7 @@ def test_check_dissection_catches_a_contact_across_parts():
 
 
 def rg_dissection(*pieces, parents):
-    from jamming.rigidity.ordering import Dissection
+    from jamming.linalg.ordering import Dissection
 
     order = np.concatenate([np.asarray(p) for p in pieces]).astype(np.int64)
     start = np.concatenate([[0], np.cumsum([len(p) for p in pieces])])

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from jamming.linalg import NotPositiveDefinite, network_cholesky
 from jamming.packings.contacts import stable_mask
 from jamming.packings.neighbors import build_pairs, two_largest_displacements_sq
 from jamming.packings.potential import hessian_blocks
@@ -39,6 +40,7 @@ __all__ = [
     "CG_RTOL",
     "LONG",
     "LU_MAX_DOFS",
+    "MULTIFRONTAL_MIN_DOFS",
     "Factor",
     "NetworkState",
     "dd_add",
@@ -184,20 +186,40 @@ def network_hessian(hi, diameters, box_length, state: NetworkState):
 
 class Factor:
     """A factorised Newton matrix: ``solve(rhs (N, d)) -> (N, d)`` on its dofs (zero
-    elsewhere), ``dofs``, ``key`` (the network it was built on) and ``negative``, the
-    number of negative eigenvalues of the stable network's matrix (Sylvester: the signs
-    of the pivots of a symmetric LU with symmetric permutation; None when unknown, for
-    the iterative solver). A packing is a minimum only where ``negative == 0``."""
+    elsewhere), ``dofs``, ``key`` (the network it was built on), ``method`` and
+    ``negative``, the number of negative eigenvalues of the stable network's matrix
+    (None when unknown, for the iterative solver). A packing is a minimum only where
+    ``negative == 0``.
+
+    The factor is a multifrontal Cholesky (:func:`jamming.linalg.network_cholesky`)
+    in d >= 3 from :data:`MULTIFRONTAL_MIN_DOFS` dofs on: it succeeds exactly where the
+    matrix is positive definite (``negative = 0``). Elsewhere, and where the Cholesky
+    meets a non-positive pivot, it is SuperLU's symmetric LU, whose pivots count the
+    negative eigenvalues (Sylvester: a symmetric permutation keeps the inertia)."""
 
     def __init__(self, hi, diameters, box_length, state: NetworkState):
         a, self.dofs = network_hessian(hi, diameters, box_length, state)
         self.key = state.pairs.tobytes()
         self.negative = None
-        if len(self.dofs) > lu_max_dofs(hi.shape[1]):
-            self.solver = _BlockJacobiCG(a, hi.shape[1])
+        d = hi.shape[1]
+        if len(self.dofs) > lu_max_dofs(d):
+            self.solver, self.method = _BlockJacobiCG(a, d), "cg"
             return
-        self.solver = spla.splu(
-            a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)
+        if d >= 3 and len(self.dofs) >= MULTIFRONTAL_MIN_DOFS:
+            try:
+                self.solver = _network_cholesky(a, self.dofs, state.pairs, hi, box_length)
+                self.negative, self.method = 0, "multifrontal"
+                return
+            except NotPositiveDefinite:
+                pass  # a saddle: the LU below counts its negative pivots
+        self.solver, self.method = (
+            spla.splu(
+                a,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options=dict(SymmetricMode=True),
+            ),
+            "superlu",
         )
         if np.array_equal(self.solver.perm_r, self.solver.perm_c):
             self.negative = int(np.count_nonzero(self.solver.U.diagonal() <= 0))
@@ -207,6 +229,25 @@ class Factor:
         out = np.zeros(n * d)
         out[self.dofs] = self.solver.solve(np.asarray(rhs, dtype=np.float64).reshape(-1)[self.dofs])
         return out.reshape(n, d)
+
+
+# From this many dofs on (in d >= 3) the multifrontal Cholesky is faster than SuperLU
+# (benchmarks/bench_newton_factor.py: at N = 1024 ~2x in d = 3, 5-9x in d = 4, ~4x in
+# d = 5 with the inertia; below ~1000 dofs SuperLU is as fast or faster, in d = 2 always).
+MULTIFRONTAL_MIN_DOFS = 2500
+
+
+def _network_cholesky(a, dofs, pairs, hi, box_length):
+    """Multifrontal Cholesky of the Newton matrix ``a`` on ``dofs`` (particle-major, d
+    per particle), ordered by a nested dissection of the network's particles."""
+    d = hi.shape[1]
+    particles = dofs[::d] // d
+    where = np.full(hi.shape[0], -1)
+    where[particles] = np.arange(len(particles))
+    local = where[pairs]
+    local = local[(local >= 0).all(axis=1)]  # pairs with the pinned particle have no block
+    coords = hi[particles] % box_length
+    return network_cholesky(a, local, len(particles), d, coords, float(box_length))
 
 
 # Above this many degrees of freedom the sparse LU fills in too much (d = 5, N = 4096:

@@ -9,9 +9,9 @@ stress, ker(R^T). The modules, in the order the data flows:
 - :mod:`jamming.rigidity.matrix`: contact network, forces f* = (2/s)(1 - r/s), R;
 - :mod:`jamming.rigidity.kernel`: the dense (SVD) and sparse (factor and projector)
   routes to rank(R), the smallest singular values and F;
-- :mod:`jamming.rigidity.ordering` and :mod:`jamming.rigidity.cholesky`: the nested
-  dissection of the contact network and the multifrontal Cholesky of K = R'^T R' that
-  the sparse route uses by default (the other factor is scipy's SuperLU);
+- :mod:`jamming.linalg` (shared with the ladder's Newton): the nested dissection of the
+  contact network and the multifrontal Cholesky of K = R'^T R' that the sparse route
+  uses by default (the other factor is scipy's SuperLU);
 - :mod:`jamming.rigidity.analysis`: :func:`analyze` and :func:`analyze_network`, the
   counting and the checks, :class:`RigidityResult`;
 - :mod:`jamming.rigidity.series`: the per-step driver over a packings series, the

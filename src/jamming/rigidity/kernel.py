@@ -11,7 +11,7 @@
   sqrt(round-off).
 
 The factor of K is one of ``FACTORIZATIONS``: ``multifrontal`` (Cholesky over a nested
-dissection of the contact network with LAPACK fronts, ``jamming.rigidity.cholesky``; the
+dissection of the contact network with LAPACK fronts, ``jamming.linalg``; the
 default) or ``superlu`` (scipy's SuperLU in symmetric mode, the route before issue 15,
 kept for comparison). Both give the same F and values to round-off
 (tests/test_rigidity_factor.py); benchmarks/bench_rigidity.py measures them side by side.
@@ -26,8 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from jamming.rigidity.cholesky import MultifrontalCholesky, NotPositiveDefinite
-from jamming.rigidity.ordering import nested_dissection, particle_graph
+from jamming.linalg import NotPositiveDefinite, network_cholesky
 
 METHODS = ("auto", "dense", "sparse")
 # Factorizations of K for the sparse route; the default from benchmarks/bench_rigidity.py
@@ -125,20 +124,12 @@ class _SuperLU:
 
 
 def _multifrontal(K, R, d: int, coords, box_length):
-    """Multifrontal Cholesky of K in a nested-dissection order of the stable particles."""
-    n_stable = R.shape[1] // d
-    graph = particle_graph(particle_pairs(R, d), n_stable)
-    dissection = nested_dissection(graph, coords, box_length)
-    # Expand particles to their d dofs and drop the pinned particle 0 (R' = R[:, d:]).
-    dofs = (dissection.order[:, None] * d + np.arange(d)).ravel()
-    sizes = np.diff(dissection.start) * d
-    pinned_node = np.searchsorted(
-        dissection.start, np.flatnonzero(dissection.order == 0)[0], "right"
-    )
-    sizes[pinned_node - 1] -= d
-    start = np.concatenate([[0], np.cumsum(sizes)])
+    """Multifrontal Cholesky of K in a nested-dissection order of the stable particles
+    (particle 0 pinned: R' = R[:, d:])."""
     try:
-        factor = MultifrontalCholesky(K, dofs[dofs >= d] - d, start, dissection.parent)
+        factor = network_cholesky(
+            K, particle_pairs(R, d), R.shape[1] // d, d, coords, box_length, pinned=0
+        )
     except NotPositiveDefinite as exc:
         raise SingularStiffness(f"multifrontal Cholesky: {exc}") from exc
     factor.name = "multifrontal"

@@ -1,6 +1,6 @@
 """Multifrontal sparse Cholesky K = L L^T over a nested-dissection tree, with LAPACK fronts.
 
-Each node t of the tree (``jamming.rigidity.ordering``) owns a contiguous range of pivots
+Each node t of the tree (``jamming.linalg.ordering``) owns a contiguous range of pivots
 in the dissection order. Its frontal matrix couples those pivots with the later ones they
 reach after elimination (the node's *update set*: the rows of K below the pivots, and the
 update sets of its children). A front is three dense Fortran blocks (pivots x pivots,

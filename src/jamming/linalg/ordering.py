@@ -1,10 +1,11 @@
-"""Nested dissection of a contact network: the fill-reducing order of K = R'^T R'.
+"""Nested dissection of a contact network: the fill-reducing order of a matrix on it.
 
-The stable particles are split recursively into two parts and a vertex separator (the
-particles of one part that touch the other); the order puts each part before the
-separator that splits it, so a Cholesky factor of K fills only within a part, its
-separators and the separators above it. The recursion gives the assembly tree of the
-multifrontal factor (``jamming.rigidity.cholesky``): node t owns the particles
+The matrices are K = R'^T R' of the rigidity stage and the Newton Hessian of the
+ladder; both couple two particles only where they touch. The particles are split
+recursively into two parts and a vertex separator (the particles of one part that touch
+the other); the order puts each part before the separator that splits it, so a Cholesky
+factor fills only within a part, its separators and the separators above it. The recursion gives the assembly tree of the
+multifrontal factor (``jamming.linalg.cholesky``): node t owns the particles
 ``order[start[t]:start[t + 1]]`` and its children come before it (postorder).
 
 With particle positions in the periodic box the split is geometric: along the axis whose
@@ -14,7 +15,7 @@ split is by breadth-first distance from a far particle, valid but with larger
 separators. Either way the separator property is exact (no contact joins two parts),
 which :func:`check_dissection` verifies.
 
-This module must not build R or K or factor anything.
+This module must not build a matrix or factor anything.
 """
 
 from __future__ import annotations
