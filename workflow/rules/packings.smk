@@ -21,7 +21,8 @@ rule packings:
         options=packing_options,
         config_hash=CONFIG_HASH,
     shell:
-        "NUMBA_NUM_THREADS={threads} jamming packings --d {wildcards.d} --N {wildcards.N}"
+        "NUMBA_NUM_THREADS={threads} OMP_NUM_THREADS={threads} OPENBLAS_NUM_THREADS={threads}"
+        " jamming packings --d {wildcards.d} --N {wildcards.N}"
         " --seed {wildcards.seed} --out {output} {params.options}"
         " --config-hash {params.config_hash} > {log} 2>&1"
 
