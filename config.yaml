@@ -6,13 +6,11 @@ systems:
   - {d: 2, N: 256}
   - {d: 3, N: 256}
   - {d: 4, N: 256}
-  # d = 5 at N = 144, the smallest N the minimum-image model allows over the whole ladder
-  # with a margin: jamming.constants.smallest_n(5) = 70 checks the box only at the
-  # ladder's start (side > 2 D at 1.03 phi_J), but the diameters grow with P, as
-  # (phi / phi_J)^(1/5); at P_max = 0.316 phi ~ 0.68 (measured at N = 128), so the box
-  # stays wider than 2 D only for N >= 133 (N = 128 stopped at its last step: "box_length
-  # 2.32487 is too small for diameters up to 1.16979"). 144 leaves room up to P ~ 0.39
-  # for the secant's trial steps and the scatter between seeds. The physics needs no
+  # d = 5 at N = 144: the particles grow with P, as (phi / phi_J)^(1/5), and in d = 5
+  # phi doubles from jamming (0.31) to P_max = 0.316 (~0.68), so the box must be checked
+  # at the top of the ladder: jamming.constants.smallest_n(5, 0.316) = 138 (N = 128 stopped
+  # at its last step: "box_length 2.32487 is too small for diameters up to 1.16979", and
+  # is refused now). 144 leaves room for the secant's trial steps. The physics needs no
   # more: Delta Z = 0 falls at P ~ (B N)^-2 ~ 1e-7, above P_min (docs/results.md).
   - {d: 5, N: 144}
 packing:

@@ -13,7 +13,11 @@ systems:
   - {d: 4, N: 256}
   - {d: 4, N: 1024}
   - {d: 4, N: 4096}
-  - {d: 5, N: 256}
+  # d = 5, N = 256 stops at P = 0.5: the particles grow with P, and above P ~ 0.79 the
+  # box (side 2.67 unscaled diameters) is no longer wider than two of them, which the
+  # minimum-image pair potential needs (jamming.constants.box_is_wide_enough); 0.5
+  # leaves room for the secant's trial steps.
+  - {d: 5, N: 256, P_max: 0.5}
   - {d: 5, N: 1024}
   - {d: 5, N: 4096}
 packing:

@@ -84,3 +84,42 @@ def test_figure1_box_is_checked_like_every_system():
 def test_smallest_n_is_the_edge_of_the_box_rule(d):
     n = smallest_n(d)
     assert box_is_wide_enough(d, n) and (n == d + 2 or not box_is_wide_enough(d, n - 1))
+
+
+def test_the_box_is_checked_at_the_top_of_the_ladder():
+    """The particles grow with P: d = 5, N = 128 has a box wide enough at the start
+    but not at P = 0.316 (a default-scene series failed at its last step with "box_length
+    2.32487 is too small for diameters up to 1.16979"); refused before any work, with the
+    N that would do. Its own lower P_max lets it through."""
+    from jamming.constants import diameter_growth
+
+    assert box_is_wide_enough(5, 128) and not box_is_wide_enough(5, 128, 0.316)
+    # the bound covers what the d = 5, N = 128 series met at P = 0.316
+    assert 1.16979 / 1.0 <= diameter_growth(5, 0.316)
+    scene = {"systems": [{"d": 5, "N": 128}], "packing": {"P_max": 0.316}}
+    with pytest.raises(
+        ConfigError, match=rf"systems\[0\]\.N'.*P=0\.316.*N >= {smallest_n(5, 0.316)}"
+    ):
+        validate_scene(scene)
+    validate_scene({**scene, "systems": [{"d": 5, "N": 128, "P_max": 0.1}]})
+    validate_scene({**scene, "systems": [{"d": 5, "N": smallest_n(5, 0.316)}]})
+
+
+def test_a_system_p_max_must_lie_between_p_start_and_the_scene_p_max():
+    for bad in (2.0, 1e-3):
+        with pytest.raises(ConfigError, match=r"systems\[0\]\.P_max'.*packing\.P_start"):
+            validate_scene({"systems": [{"d": 3, "N": 64, "P_max": bad}]})
+
+
+def test_a_system_p_max_reaches_its_ladder_and_the_cost_model():
+    from jamming.cluster import units
+    from jamming.config import system_packing
+
+    scene = validate_scene(
+        {"systems": [{"d": 3, "N": 64, "P_max": 0.1}, {"d": 3, "N": 128}], "packing": {}}
+    )
+    assert system_packing(scene, 3, 64)["P_max"] == 0.1
+    assert system_packing(scene, 3, 128)["P_max"] == scene["packing"]["P_max"] == 1.0
+    # one decade less at the top: 20 fewer steps at the default 20 per decade
+    steps = units("packings", 3, 64, scene), units("packings", 3, 128, scene)
+    assert steps[0] < steps[1]

@@ -115,9 +115,9 @@ def test_conjugate_gradient_newton_for_large_systems(monkeypatch):
 @pytest.mark.parametrize("d,phi", [(3, 0.68), (4, 0.5)])
 def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
     """Above MULTIFRONTAL_MIN_DOFS (d >= 3) the Newton matrix is factored by the
-    multifrontal Cholesky: at a minimum its solves equal SuperLU's to round-off and it
-    reports no negative eigenvalue; on a saddle (the random start) it gives way to
-    SuperLU, whose pivots count the same negative eigenvalues as before."""
+    multifrontal L D L^T: its solves equal SuperLU's to round-off, at a minimum (no
+    negative eigenvalue) and on a saddle (the random start), where it counts the same
+    negative eigenvalues as SuperLU's pivots."""
     import jamming.packings.newton as newton
     from jamming.packings.neighbors import build_pairs
 
@@ -141,7 +141,9 @@ def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
     ref = lu.solve(rhs)
     assert np.abs(mf.solve(rhs) - ref).max() <= 1e-12 * np.abs(ref).max()
     saddle_lu, saddle = factors[10**9, "start"], factors[0, "start"]
-    assert saddle.method == "superlu" and saddle.negative == saddle_lu.negative > 0
+    assert saddle.method == "multifrontal" and saddle.negative == saddle_lu.negative > 0
+    ref = saddle_lu.solve(rhs)
+    assert np.abs(saddle.solve(rhs) - ref).max() <= 1e-9 * np.abs(ref).max()
     # the whole minimisation with the multifrontal factor: the same minimum
     monkeypatch.setattr(newton, "MULTIFRONTAL_MIN_DOFS", 0)
     again = minimize(x, diam, box)

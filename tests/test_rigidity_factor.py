@@ -132,6 +132,57 @@ def test_multifrontal_refuses_an_indefinite_matrix(packing):
         dissection_factor(K - 1e-3 * sp.identity(K.shape[0]), graph, coords, box, d)
 
 
+def test_indefinite_mode_solves_and_counts_the_negative_eigenvalues(packing):
+    """L D L^T of a symmetric matrix with a third of its spectrum below zero (a real
+    stiffness matrix shifted between two eigenvalues): solves like scipy, and the
+    inertia from the pivot blocks equals the count of negative dense eigenvalues."""
+    name = "3d_bi_N128_Lp-1.0.nc"
+    graph, coords, R, d = network_of(*packing(name, 1))
+    K = (R.T @ R).toarray()
+    values = np.linalg.eigvalsh(K)
+    k = K.shape[0] // 3
+    shift = 0.5 * (values[k - 1] + values[k])
+    A = sp.csc_matrix(K - shift * np.eye(K.shape[0]))
+    diss = nested_dissection(graph, coords, packing(name, 1)[2], leaf=4)
+    perm = (diss.order[:, None] * d + np.arange(d)).ravel()
+    factor = MultifrontalCholesky(A, perm, diss.start * d, diss.parent, indefinite=True)
+    assert factor.negative == k
+    B = np.random.default_rng(1).standard_normal((A.shape[0], 2))
+    reference = np.linalg.solve(A.toarray(), B)
+    scale = np.abs(reference).max()
+    assert np.abs(factor.solve(B) - reference).max() <= 1e-8 * scale
+    assert np.abs(factor.solve(B[:, 1]) - reference[:, 1]).max() <= 1e-8 * scale
+    # a positive definite matrix: no negative eigenvalue, the Cholesky's solution
+    spd = sp.csc_matrix(K + 1e-3 * np.eye(K.shape[0]))
+    ldl = MultifrontalCholesky(spd, perm, diss.start * d, diss.parent, indefinite=True)
+    chol = MultifrontalCholesky(spd, perm, diss.start * d, diss.parent)
+    assert ldl.negative == chol.negative == 0
+    np.testing.assert_allclose(ldl.solve(B), chol.solve(B), rtol=1e-8, atol=1e-10)
+
+
+def test_negative_eigenvalues_reads_one_and_two_by_two_blocks():
+    from scipy.linalg.lapack import dsytrf
+
+    from jamming.linalg.cholesky import negative_eigenvalues
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        M = rng.standard_normal((7, 7))
+        M = M + M.T
+        M[0, 0] = M[1, 1] = 0.0  # zero diagonal: Bunch-Kaufman takes a 2 x 2 pivot
+        ldu, ipiv, info = dsytrf(np.asfortranarray(M), lower=1)
+        assert info == 0
+        assert negative_eigenvalues(ldu, ipiv) == int(np.sum(np.linalg.eigvalsh(M) < 0))
+
+
+def test_indefinite_mode_refuses_a_singular_matrix():
+    from jamming.linalg import SingularPivotBlock
+
+    A = sp.csc_matrix(np.diag([2.0, 0.0, 1.0, -1.0]))
+    with pytest.raises(SingularPivotBlock, match="singular"):
+        MultifrontalCholesky(A, np.arange(4), np.array([0, 2, 4]), np.array([1, -1]), True)
+
+
 def test_multifrontal_assembles_children_without_pivots_or_update():
     # A tree whose leaf 0 owns no pivots (as the pinned particle 0 alone in a leaf leaves
     # it) and whose leaf 1 couples to nothing later (a part that misses its separator):

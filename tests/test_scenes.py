@@ -187,12 +187,15 @@ def test_cluster_estimate_of_every_scene(scene, capsys, tmp_path):
 
 
 def test_default_scene_d5_is_the_smallest_n_allowed_up_to_p_max():
-    """d = 5 at N = 128: above smallest_n(5) (the start box), and the box stays wider than
-    two diameters at the top of the ladder, where the particles have grown."""
+    """d = 5 at N = 144: the box stays wider than two diameters at the top of the
+    ladder, where the particles have grown (N = 128, which the start box allows, failed
+    at its last step and is refused now)."""
     config = load_scene(REPO / "config.yaml")
     n5 = [s["N"] for s in config["systems"] if s["d"] == 5]
+    P_max = config["packing"]["P_max"]
     assert n5 == [144]
-    assert n5[0] >= smallest_n(5) and box_is_wide_enough(5, n5[0])
+    assert box_is_wide_enough(5, 128) and not box_is_wide_enough(5, 128, P_max)
+    assert n5[0] >= smallest_n(5, P_max) > 128
 
 
 # ------------------------------------------------------------------- the claims block

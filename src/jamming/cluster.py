@@ -49,7 +49,7 @@ from jamming.cluster_calibration import (
     SCHEDULER_SECONDS_PER_JOB,
     Measured,
 )
-from jamming.config import default
+from jamming.config import default, system_packing
 
 #: Delta Z = B(d) N sqrt(P), the paper's thermodynamic-limit fit (d = 2..5).
 B_DELTA_Z = {2: 2.1, 3: 6.0, 4: 12.5, 5: 23.0}
@@ -211,7 +211,7 @@ def units(stage: str, d: int, N: int, config: Mapping[str, Any], n_series: int =
     """Units of work (:data:`UNITS`) of one ``stage`` job of (d, N)."""
     _stage(stage)
     _check(d, N)
-    packing = config["packing"]
+    packing = system_packing(config, d, N)
     density = (float(packing["n_per_decade"]) / 20.0) ** (-LADDER_DENSITY_EXPONENT)
     if stage == "packings":
         iso = isostatic_steps(d, N, packing)

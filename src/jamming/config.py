@@ -30,7 +30,13 @@ from typing import Any
 
 import yaml
 
-from jamming.constants import base_box_length, box_is_wide_enough, largest_diameter, smallest_n
+from jamming.constants import (
+    base_box_length,
+    box_is_wide_enough,
+    diameter_growth,
+    largest_diameter,
+    smallest_n,
+)
 
 SCHEMA_PATH = Path(__file__).resolve().parents[2] / "workflow" / "schemas" / "config.schema.yaml"
 
@@ -155,12 +161,23 @@ def apply_schema(config: Mapping[str, Any]) -> dict:
     return config
 
 
-def _check_box(d: int, n: int, key: str) -> None:
-    if not box_is_wide_enough(d, n):
+def system_packing(config: Mapping[str, Any], d: int, n: int) -> dict[str, Any]:
+    """The ``packing`` section of a validated scene as system (d, n) runs it: with the
+    system's own ``P_max`` where it lists one (a box that limits the top of its ladder)."""
+    packing = dict(config["packing"])
+    for system in config["systems"]:
+        if int(system["d"]) == int(d) and int(system["N"]) == int(n) and "P_max" in system:
+            packing["P_max"] = system["P_max"]
+    return packing
+
+
+def _check_box(d: int, n: int, key: str, P_max: float) -> None:
+    if not box_is_wide_enough(d, n, P_max):
         raise ConfigError(
             f"config key '{key}': N={n} gives a box of side {base_box_length(d, n):.2f} in d={d},"
-            f" too small for particles of diameter {largest_diameter(d)} (a particle would"
-            f" overlap two images of one partner; use N >= {smallest_n(d)})"
+            f" too small for particles of diameter up to"
+            f" {largest_diameter(d) * diameter_growth(d, P_max):.3f} at P={P_max:g} (a particle"
+            f" would overlap two images of one partner; use N >= {smallest_n(d, P_max)})"
         )
 
 
@@ -183,9 +200,19 @@ def check_scene(config: Mapping[str, Any]) -> None:
                 f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
                 f" (a cluster is a particle and its m nearest neighbours; expected m <= N - 1)"
             )
-        _check_box(d, n, f"{key}.N")
+        P_max = system.get("P_max", config["packing"]["P_max"])
+        if "P_max" in system and not (
+            config["packing"]["P_start"] < P_max <= config["packing"]["P_max"]
+        ):
+            raise ConfigError(
+                f"config key '{key}.P_max': P_max={P_max:g} must lie above packing.P_start="
+                f"{config['packing']['P_start']:g} and at most packing.P_max="
+                f"{config['packing']['P_max']:g}"
+            )
+        _check_box(d, n, f"{key}.N", P_max)
     fig1 = config["figure1"]
-    _check_box(fig1["d"], fig1["N"], "figure1.N")
+    # the Figure 1 series only goes down from P_start
+    _check_box(fig1["d"], fig1["N"], "figure1.N", config["packing"]["P_start"])
     pk = config["packing"]
     if not pk["P_floor"] < pk["P_start"] < pk["P_max"]:
         raise ConfigError(

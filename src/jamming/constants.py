@@ -44,18 +44,36 @@ def base_box_length(d: int, n: int) -> float:
     return float((n * vp / PHI_JAMMING[d]) ** (1.0 / d))
 
 
-def box_is_wide_enough(d: int, n: int) -> bool:
-    """Whether N particles leave a box wider than twice the largest start diameter.
+# A lower bound of dP/dphi of the harmonic packings above jamming: the default scene's
+# series give P / (phi - phi_J) = 0.83-1.03 at P = 0.316 over d = 2..5, so
+# phi(P) <= phi_J + P / PRESSURE_SLOPE_BOUND.
+PRESSURE_SLOPE_BOUND = 0.8
+
+
+def diameter_growth(d: int, P: float = 0.0) -> float:
+    """An upper bound of the diameters at pressure P over the unscaled ones (at phi_J).
+
+    They grow as (phi / phi_J)^(1/d) with phi <= phi_J + P / PRESSURE_SLOPE_BOUND; at
+    the ladder's start at least START_ABOVE_JAMMING (more than the start's 1.03^(1/d):
+    a random start that does not jam is compressed further).
+    """
+    grown = (1.0 + P / (PRESSURE_SLOPE_BOUND * PHI_JAMMING[d])) ** (1.0 / d)
+    return max(START_ABOVE_JAMMING, grown)
+
+
+def box_is_wide_enough(d: int, n: int, P_max: float = 0.0) -> bool:
+    """Whether N particles leave a box wider than twice the largest diameter, at the
+    ladder's start and at its top pressure ``P_max`` (:func:`diameter_growth`).
 
     Below that a particle can overlap two periodic images of one partner, which the
     minimum-image model of the pair potential cannot represent.
     """
-    return base_box_length(d, n) > 2 * largest_diameter(d) * START_ABOVE_JAMMING
+    return base_box_length(d, n) > 2 * largest_diameter(d) * diameter_growth(d, P_max)
 
 
-def smallest_n(d: int) -> int:
-    """The smallest N with :func:`box_is_wide_enough` (and N >= d + 2)."""
+def smallest_n(d: int, P_max: float = 0.0) -> int:
+    """The smallest N with :func:`box_is_wide_enough` up to ``P_max`` (and N >= d + 2)."""
     n = d + 2
-    while not box_is_wide_enough(d, n):
+    while not box_is_wide_enough(d, n, P_max):
         n += 1
     return n

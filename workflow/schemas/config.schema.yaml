@@ -29,6 +29,14 @@ properties:
       properties:
         d: {type: integer, minimum: 2, maximum: 8, description: spatial dimension}
         N: {type: integer, minimum: 4, maximum: 65536, description: number of particles}
+        P_max:
+          type: number
+          exclusiveMinimum: 0
+          description: >
+            The top of this system's ladder where it must lie below packing.P_max: a
+            small box in high d (the particles grow with P, and the box must stay wider
+            than two diameters, jamming.constants.box_is_wide_enough). Default:
+            packing.P_max.
   packing:
     type: object
     additionalProperties: false

@@ -15,14 +15,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from jamming.linalg.cholesky import MultifrontalCholesky, NotPositiveDefinite
+from jamming.linalg.cholesky import MultifrontalCholesky, NotPositiveDefinite, SingularPivotBlock
 from jamming.linalg.ordering import nested_dissection, particle_graph
 
-__all__ = ["MultifrontalCholesky", "NotPositiveDefinite", "network_cholesky"]
+__all__ = ["MultifrontalCholesky", "NotPositiveDefinite", "SingularPivotBlock", "network_cholesky"]
 
 
 def network_cholesky(
-    K, pairs: np.ndarray, n_particles: int, d: int, coords=None, box_length=None, pinned=None
+    K,
+    pairs: np.ndarray,
+    n_particles: int,
+    d: int,
+    coords=None,
+    box_length=None,
+    pinned=None,
+    indefinite: bool = False,
 ) -> MultifrontalCholesky:
     """Multifrontal Cholesky of ``K`` in a nested-dissection order of its particles.
 
@@ -30,7 +37,9 @@ def network_cholesky(
     except that a ``pinned`` particle (its index, or None) has no rows and the later
     particles move up by d. ``pairs`` (n, 2) are the particle pairs K couples (indices
     below ``n_particles``); ``coords`` and ``box_length`` make the split geometric.
-    Raises :class:`NotPositiveDefinite` where K is not positive definite.
+    Raises :class:`NotPositiveDefinite` where K is not positive definite; with
+    ``indefinite`` it factors any nonsingular symmetric K as L D L^T (and counts its
+    negative eigenvalues) and raises :class:`SingularPivotBlock` where K is singular.
     """
     graph = particle_graph(np.asarray(pairs, dtype=np.int64).reshape(-1, 2), n_particles)
     dissection = nested_dissection(graph, coords, box_length)
@@ -45,4 +54,4 @@ def network_cholesky(
         dofs = dofs[dofs // d != pinned]
         dofs = dofs - d * (dofs // d > pinned)
     start = np.concatenate([[0], np.cumsum(sizes)])
-    return MultifrontalCholesky(K, dofs, start, dissection.parent)
+    return MultifrontalCholesky(K, dofs, start, dissection.parent, indefinite=indefinite)

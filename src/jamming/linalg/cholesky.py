@@ -13,6 +13,15 @@ fill is 30 % of a dense triangle, so the factor runs at dense-LAPACK speed.
 A front whose pivot block is not positive definite raises :class:`NotPositiveDefinite`
 with the global pivot, the caller's evidence of a singular (floppy) K.
 
+With ``indefinite=True`` the same tree gives a block L D L^T of a symmetric matrix that
+need not be positive (the Newton matrix of a packing that is a saddle): each pivot
+block A is factored by LAPACK ``dsytrf`` (Bunch-Kaufman, pivoting inside the block
+only), the update is C - B A^-1 B^T, and ``negative`` counts the negative eigenvalues
+of the matrix (Sylvester: the inertia of K is the sum of those of the pivot blocks,
+each read off its 1 x 1 and 2 x 2 blocks of D). A singular pivot block raises
+:class:`SingularPivotBlock`. Pivoting stays inside a front (no delayed pivots), as
+stable as the diagonal pivoting of SuperLU's symmetric mode that it replaces, or more.
+
 This module must not know about contacts or R: it factors a symmetric matrix.
 """
 
@@ -22,7 +31,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg.blas import dsyrk, dtrsm
-from scipy.linalg.lapack import dpotrf
+from scipy.linalg.lapack import dpotrf, dsytrf, dsytrs
 
 
 class NotPositiveDefinite(ArithmeticError):
@@ -31,6 +40,30 @@ class NotPositiveDefinite(ArithmeticError):
     def __init__(self, pivot: int):
         super().__init__(f"matrix is not positive definite (pivot {pivot} of the dissection order)")
         self.pivot = pivot
+
+
+class SingularPivotBlock(RuntimeError):
+    """dsytrf met an exactly singular pivot block (indefinite mode)."""
+
+    def __init__(self, pivot: int):
+        super().__init__(f"matrix is singular (pivot {pivot} of the dissection order)")
+        self.pivot = pivot
+
+
+def negative_eigenvalues(ldu: np.ndarray, ipiv: np.ndarray) -> int:
+    """Negative eigenvalues of a matrix from its ``dsytrf`` (lower) factor: those of D,
+    whose 1 x 1 blocks have ipiv > 0 and 2 x 2 blocks two equal negative ipiv."""
+    count, k, n = 0, 0, ipiv.size
+    while k < n:
+        if ipiv[k] > 0 or k + 1 == n:
+            count += ldu[k, k] < 0
+            k += 1
+        else:
+            a, b, c = ldu[k, k], ldu[k + 1, k], ldu[k + 1, k + 1]
+            det = a * c - b * b
+            count += 1 if det < 0 else (2 if a + c < 0 else 0)
+            k += 2
+    return int(count)
 
 
 def _structure(Kp: sp.csc_matrix, start: np.ndarray, parent: np.ndarray) -> list[np.ndarray]:
@@ -81,14 +114,16 @@ def extend_add(block, rows, cols, C, row0, col0, lower):
 
 
 class MultifrontalCholesky:
-    """L L^T of a symmetric positive definite sparse matrix, in the order of ``perm``.
+    """L L^T of a symmetric positive definite sparse matrix, in the order of ``perm``
+    (with ``indefinite``: L D L^T of a symmetric matrix, and ``negative``, the number
+    of its negative eigenvalues; 0 for a Cholesky).
 
     ``perm`` lists the rows of ``K`` in elimination order; ``start`` and ``parent`` give the
     tree on that order (node t owns positions start[t]:start[t+1]; parent[t] > t or -1).
     ``solve(B)`` solves K X = B for a vector or an (n, m) block.
     """
 
-    def __init__(self, K, perm, start, parent):
+    def __init__(self, K, perm, start, parent, indefinite: bool = False):
         K = sp.csc_matrix(K, dtype=np.float64)
         n = K.shape[0]
         self.n = n
@@ -105,7 +140,9 @@ class MultifrontalCholesky:
         self.update = _structure(Kp, self.start, self.parent)
         self.nnz = 0
         self.flops = 0.0
-        self._pivot_blocks: list[np.ndarray] = []
+        self.indefinite = bool(indefinite)
+        self.negative = 0
+        self._pivot_blocks: list = []
         self._below_blocks: list[np.ndarray] = []
         self._factor(Kp)
 
@@ -145,13 +182,14 @@ class MultifrontalCholesky:
                 if Uc.size > k:
                     extend_add(FUU, upd, upd, C, k, k, True)
                 del C
+            L, info = FPP, 0
             if p:
-                L, info = dpotrf(FPP, lower=1, clean=0, overwrite_a=1)
-                if info != 0:
+                L, info = dpotrf(FPP, lower=1, clean=0, overwrite_a=not self.indefinite)
+                if info != 0 and not self.indefinite:
                     raise NotPositiveDefinite(s + info - 1 if info > 0 else s)
-            else:
-                L = FPP
-            if u and p:
+            if info != 0:  # an indefinite pivot block: L D L^T (most blocks are positive)
+                L, FUU = self._pivot_ldl(FPP, FUP, FUU, s)
+            elif u and p:
                 FUP = dtrsm(1.0, L, FUP, side=1, lower=1, trans_a=1, overwrite_b=1)
                 FUU = dsyrk(-1.0, FUP, beta=1.0, c=FUU, trans=0, lower=1, overwrite_c=1)
             if self.parent[t] >= 0:
@@ -165,11 +203,33 @@ class MultifrontalCholesky:
             self.nnz += p * (p + 1) // 2 + u * p
             self.flops += p**3 / 3.0 + u * p**2 + u**2 * p
 
+    def _pivot_ldl(self, FPP, FUP, FUU, s):
+        """Indefinite mode: A = FPP by dsytrf, FUU - B A^-1 B^T (B = FUP kept as is)."""
+        if FPP.shape[0] == 0:
+            return (FPP, np.zeros(0, np.int32)), FUU
+        ldu, ipiv, info = dsytrf(FPP, lower=1, overwrite_a=1)
+        if info > 0:
+            raise SingularPivotBlock(s + info - 1)
+        self.negative += negative_eigenvalues(ldu, ipiv)
+        if FUP.shape[0]:
+            W, _ = dsytrs(ldu, ipiv, FUP.T, lower=1)  # A^-1 B^T, p x u
+            FUU -= FUP @ W
+        return (ldu, ipiv), FUU
+
+    def _pivot_solve(self, t: int, X: np.ndarray) -> np.ndarray:
+        ldu, ipiv = self._pivot_blocks[t]
+        return dsytrs(ldu, ipiv, X, lower=1)[0]
+
+    def _is_ldl(self, t: int) -> bool:
+        return isinstance(self._pivot_blocks[t], tuple)
+
     def solve(self, B: np.ndarray) -> np.ndarray:
         """X with K X = B (B of shape (n,) or (n, m))."""
         B = np.asarray(B, dtype=np.float64)
         vector = B.ndim == 1
         X = np.array(B.reshape(self.n, -1)[self.perm], order="C")
+        if self.indefinite:
+            return self._solve_ldl(X, vector)
         for t in range(self.parent.size):  # forward: L Y = B
             s, e = self.start[t], self.start[t + 1]
             if e == s:
@@ -184,6 +244,38 @@ class MultifrontalCholesky:
                 continue
             Z = X[s:e]
             if self.update[t].size:
+                Z = Z - self._below_blocks[t].T @ X[self.update[t]]
+            X[s:e] = dtrsm(1.0, self._pivot_blocks[t], Z, lower=1, trans_a=1)
+        out = np.empty_like(X)
+        out[self.perm] = X
+        return out.ravel() if vector else out
+
+    def _solve_ldl(self, X: np.ndarray, vector: bool) -> np.ndarray:
+        # A Cholesky node stores L and B L^-T, an L D L^T node its factor and B itself.
+        # Forward: y_t = L^-1 b_t, b_U -= (B L^-T) y_t, or z_t = A^-1 b_t, b_U -= B z_t;
+        # backward: x_t = L^-T (y_t - (B L^-T)^T x_U), or x_t = z_t - A^-1 B^T x_U.
+        for t in range(self.parent.size):
+            s, e = self.start[t], self.start[t + 1]
+            if e == s:
+                continue
+            if self._is_ldl(t):
+                X[s:e] = self._pivot_solve(t, X[s:e])
+            else:
+                X[s:e] = dtrsm(1.0, self._pivot_blocks[t], X[s:e], lower=1)
+            if self.update[t].size:
+                X[self.update[t]] -= self._below_blocks[t] @ X[s:e]
+        for t in range(self.parent.size - 1, -1, -1):
+            s, e = self.start[t], self.start[t + 1]
+            if e == s:
+                continue
+            has_update = self.update[t].size > 0
+            if self._is_ldl(t):
+                if has_update:
+                    BX = self._below_blocks[t].T @ X[self.update[t]]
+                    X[s:e] -= self._pivot_solve(t, BX)
+                continue
+            Z = X[s:e]
+            if has_update:
                 Z = Z - self._below_blocks[t].T @ X[self.update[t]]
             X[s:e] = dtrsm(1.0, self._pivot_blocks[t], Z, lower=1, trans_a=1)
         out = np.empty_like(X)

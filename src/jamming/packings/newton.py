@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from jamming.linalg import NotPositiveDefinite, network_cholesky
+from jamming.linalg import network_cholesky
 from jamming.packings.contacts import stable_mask
 from jamming.packings.neighbors import build_pairs, two_largest_displacements_sq
 from jamming.packings.potential import hessian_blocks
@@ -191,11 +191,10 @@ class Factor:
     (None when unknown, for the iterative solver). A packing is a minimum only where
     ``negative == 0``.
 
-    The factor is a multifrontal Cholesky (:func:`jamming.linalg.network_cholesky`)
-    in d >= 3 from :data:`MULTIFRONTAL_MIN_DOFS` dofs on: it succeeds exactly where the
-    matrix is positive definite (``negative = 0``). Elsewhere, and where the Cholesky
-    meets a non-positive pivot, it is SuperLU's symmetric LU, whose pivots count the
-    negative eigenvalues (Sylvester: a symmetric permutation keeps the inertia)."""
+    In d >= 3 from :data:`MULTIFRONTAL_MIN_DOFS` dofs on the factor is a multifrontal
+    L D L^T over a nested dissection (:func:`jamming.linalg.network_cholesky`, indefinite
+    mode: a saddle costs no more than a minimum); elsewhere SuperLU's symmetric LU.
+    Either way the inertia comes from the pivots (Sylvester)."""
 
     def __init__(self, hi, diameters, box_length, state: NetworkState):
         a, self.dofs = network_hessian(hi, diameters, box_length, state)
@@ -206,20 +205,12 @@ class Factor:
             self.solver, self.method = _BlockJacobiCG(a, d), "cg"
             return
         if d >= 3 and len(self.dofs) >= MULTIFRONTAL_MIN_DOFS:
-            try:
-                self.solver = _network_cholesky(a, self.dofs, state.pairs, hi, box_length)
-                self.negative, self.method = 0, "multifrontal"
-                return
-            except NotPositiveDefinite:
-                pass  # a saddle: the LU below counts its negative pivots
-        self.solver, self.method = (
-            spla.splu(
-                a,
-                permc_spec="MMD_AT_PLUS_A",
-                diag_pivot_thresh=0.0,
-                options=dict(SymmetricMode=True),
-            ),
-            "superlu",
+            self.solver = _network_ldl(a, self.dofs, state.pairs, hi, box_length)
+            self.negative, self.method = self.solver.negative, "multifrontal"
+            return
+        self.method = "superlu"
+        self.solver = spla.splu(
+            a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)
         )
         if np.array_equal(self.solver.perm_r, self.solver.perm_c):
             self.negative = int(np.count_nonzero(self.solver.U.diagonal() <= 0))
@@ -231,14 +222,14 @@ class Factor:
         return out.reshape(n, d)
 
 
-# From this many dofs on (in d >= 3) the multifrontal Cholesky is faster than SuperLU
-# (benchmarks/bench_newton_factor.py: at N = 1024 ~2x in d = 3, 5-9x in d = 4, ~4x in
-# d = 5 with the inertia; below ~1000 dofs SuperLU is as fast or faster, in d = 2 always).
+# From this many dofs on (in d >= 3) the multifrontal factor is faster than SuperLU
+# (benchmarks/bench_newton_factor.py, N = 1024: ~2x in d = 3, ~7x in d = 4, ~5x in d = 5
+# with the inertia; below ~1000 dofs they are about even, and in d = 2 SuperLU wins).
 MULTIFRONTAL_MIN_DOFS = 2500
 
 
-def _network_cholesky(a, dofs, pairs, hi, box_length):
-    """Multifrontal Cholesky of the Newton matrix ``a`` on ``dofs`` (particle-major, d
+def _network_ldl(a, dofs, pairs, hi, box_length):
+    """Multifrontal L D L^T of the Newton matrix ``a`` on ``dofs`` (particle-major, d
     per particle), ordered by a nested dissection of the network's particles."""
     d = hi.shape[1]
     particles = dofs[::d] // d
@@ -247,7 +238,7 @@ def _network_cholesky(a, dofs, pairs, hi, box_length):
     local = where[pairs]
     local = local[(local >= 0).all(axis=1)]  # pairs with the pinned particle have no block
     coords = hi[particles] % box_length
-    return network_cholesky(a, local, len(particles), d, coords, float(box_length))
+    return network_cholesky(a, local, len(particles), d, coords, float(box_length), indefinite=True)
 
 
 # Above this many degrees of freedom the sparse LU fills in too much (d = 5, N = 4096:
