@@ -1,6 +1,7 @@
-"""Shared pytest fixtures: paths of the repository and its data, the reference packings,
-and the venv's tools. Test helpers shared by several test files live here or in
-``jamming.testsystems`` (closed-form systems, also used by benchmarks and the workflow).
+"""Shared pytest fixtures: paths of the repository and its data, the reference packings
+(and their SSS bases by dense SVD), and the venv's tools. Test helpers shared by several
+test files (``job_stats`` of a Snakemake dry run) live here or in ``jamming.testsystems``
+(closed-form systems, also used by benchmarks and the workflow).
 """
 
 from __future__ import annotations
@@ -25,6 +26,18 @@ TEST_DATA = REPO / "tests" / "data"
 BIN = Path(sys.executable).parent
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def job_stats(text: str) -> dict[str, int]:
+    """The first 'Job stats' table a Snakemake dry run prints: rule -> job count, and 'total'."""
+    table = text.split("Job stats:", 1)[1]
+    counts = {}
+    for line in table.splitlines()[3:]:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        counts[parts[0]] = int(parts[1])
+    return counts
 
 
 @pytest.fixture(scope="session")
@@ -64,6 +77,36 @@ def packing(goodrich):
         return p.positions, p.diameters, p.box_length
 
     return load
+
+
+@pytest.fixture(scope="session")
+def sss_basis(goodrich):
+    """``sss_basis(name, i)``: orthonormal SSS basis of a reference packing by dense SVD of
+    the rigidity matrix (docs/science.md section 3), with Delta Z and the contact forces."""
+    import numpy as np
+    import scipy.linalg
+
+    from jamming.packings.contacts import count_contacts
+
+    def basis(name: str, i: int):
+        packing = goodrich(name, i)
+        pos, diam, box = packing.positions, packing.diameters, packing.box_length
+        contacts, stable, count = count_contacts(pos, diam, box)
+        n, d = pos.shape
+        index = -np.ones(n, dtype=int)
+        index[stable] = np.arange(stable.sum())
+        R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
+        for q, (a, b) in enumerate(contacts.pairs):
+            R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
+            R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
+        F = scipy.linalg.null_space(R.T, rcond=1e-9)
+        assert F.shape[1] == count.delta_z + 1
+        forces = (2 / contacts.contact_distances) * (
+            1 - contacts.distances / contacts.contact_distances
+        )
+        return F, count.delta_z, forces
+
+    return basis
 
 
 @pytest.fixture(scope="session")

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import job_stats
 
 from jamming import cluster
 
@@ -85,18 +86,6 @@ def _dry_run_jobs(text: str) -> list[dict]:
     return jobs
 
 
-def _job_stats(text: str) -> dict[str, int]:
-    """The first 'Job stats' table Snakemake prints: rule -> job count, and 'total'."""
-    table = text.split("Job stats:", 1)[1]
-    counts = {}
-    for line in table.splitlines()[3:]:
-        parts = line.split()
-        if len(parts) != 2 or not parts[1].isdigit():
-            break
-        counts[parts[0]] = int(parts[1])
-    return counts
-
-
 @pytest.mark.parametrize("scene", SCENES)
 def test_slurm_profile_dry_run(tmp_path, scene):
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
@@ -118,7 +107,7 @@ def test_slurm_profile_dry_run(tmp_path, scene):
     assert run.returncode == 0, _tail(run)
     text = run.stdout + run.stderr
     jobs = _dry_run_jobs(text)
-    assert jobs and len(jobs) == _job_stats(text)["total"], f"dry run of {scene}:\n{text[-3000:]}"
+    assert jobs and len(jobs) == job_stats(text)["total"], f"dry run of {scene}:\n{text[-3000:]}"
     cap = cluster.max_runtime_minutes()
     for job in jobs:
         if job["rule"] == "all":
@@ -390,7 +379,7 @@ def _check_ci_scene(tmp_path: Path, env: dict) -> None:
     assert run.returncode == 0, "configs/ci.yaml on SLURM failed\n" + _tail(run)
     text = run.stdout + run.stderr
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", text)
-    stats = _job_stats(text)
+    stats = job_stats(text)
     n_jobs = stats["total"] - stats.get("all", 0)  # `all` has no action: it runs locally
     assert submitted and len(set(submitted)) == n_jobs, (
         f"{len(submitted)} SLURM jobs for {stats}\n{text[-3000:]}"

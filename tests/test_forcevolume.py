@@ -8,7 +8,6 @@ import types
 
 import numpy as np
 import pytest
-import scipy.linalg
 from scipy.spatial import ConvexHull, QhullError
 from scipy.stats import ortho_group
 
@@ -27,7 +26,6 @@ from jamming.forcevolume import (
     van_oosterom_strackee,
 )
 from jamming.io.store import partial_dir
-from jamming.packings.contacts import count_contacts
 from jamming.testsystems import direct_sum, equicorrelated, polygon_cone, weyl_a_sum_zero
 
 # ------------------------------------------------------------------------- helpers
@@ -37,32 +35,6 @@ def polygon(n: int, half_angle: float):
     """The polygon cone of jamming.testsystems with its solid angle: (normals, Omega)."""
     normals, log_p = polygon_cone(n, half_angle)
     return normals, 4 * math.pi * math.exp(log_p)
-
-
-@pytest.fixture(scope="module")
-def sss_basis(goodrich):
-    """``sss_basis(name, i)``: orthonormal SSS basis of a reference packing by dense SVD of
-    the rigidity matrix (docs/science.md section 3), with Delta Z and the contact forces."""
-
-    def basis(name: str, i: int):
-        packing = goodrich(name, i)
-        pos, diam, box = packing.positions, packing.diameters, packing.box_length
-        contacts, stable, count = count_contacts(pos, diam, box)
-        n, d = pos.shape
-        index = -np.ones(n, dtype=int)
-        index[stable] = np.arange(stable.sum())
-        R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
-        for q, (a, b) in enumerate(contacts.pairs):
-            R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
-            R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
-        F = scipy.linalg.null_space(R.T, rcond=1e-9)
-        assert F.shape[1] == count.delta_z + 1
-        forces = (2 / contacts.contact_distances) * (
-            1 - contacts.distances / contacts.contact_distances
-        )
-        return F, count.delta_z, forces
-
-    return basis
 
 
 # ------------------------------------------------------------------ closed forms

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from jamming.forcevolume import rare_event as re_mod
-from jamming.forcevolume import rare_event_kernels as kernels
 from jamming.forcevolume.rare_event import RareEventResult, log_cone_probability
+from jamming.forcevolume.rare_event_run import whitened_sweep
 from jamming.testsystems import (
     direct_sum,
     equicorrelated,
@@ -445,25 +445,7 @@ def test_kernel_matches_numpy_reference(beta, c, moves):
     ref = _ref_sweep(w, X, NU, beta, (1.0 - beta) / c, 1234, shrink_rows=moves & 8)
     Xn = np.ascontiguousarray(X.copy())
     BX, HX = np.ascontiguousarray(Xn @ w.Bt), np.ascontiguousarray(Xn @ w.H)
-    BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-    kernels.ess_sweep(
-        Xn,
-        BX,
-        HX,
-        NU,
-        BN,
-        HN,
-        w.b0,
-        w.gvec,
-        w.mt,
-        w.mu2,
-        w.mt2,
-        beta,
-        (1.0 - beta) / c,
-        1234,
-        200,
-        moves,
-    )
+    whitened_sweep(w, Xn, BX, HX, NU, beta, (1.0 - beta) / c, 1234, 200, moves)
     np.testing.assert_allclose(Xn, ref, atol=1e-9)
     np.testing.assert_allclose(BX, Xn @ w.Bt, atol=1e-9)
     np.testing.assert_allclose(HX, Xn @ w.H, atol=1e-9)
@@ -484,10 +466,7 @@ def test_kernel_leaves_half_normal_invariant(moves):
     BX, HX = np.ascontiguousarray(X @ w.Bt), np.ascontiguousarray(X @ w.H)
     for sweep in range(20):
         NU = rng.standard_normal(X.shape)
-        BN, HN = np.ascontiguousarray(NU @ w.Bt), np.ascontiguousarray(NU @ w.H)
-        kernels.ess_sweep(
-            X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, 1.0, 0.0, sweep + 1, 200, moves
-        )
+        whitened_sweep(w, X, BX, HX, NU, 1.0, 0.0, sweep + 1, 200, moves)
     Z = X @ w.L.T + mu
     assert Z.min() >= -1e-12
     # moments of the half-normal: E z = sqrt(2/pi), E z^2 = 1, E z^4 = 3 (SEs from n k draws)

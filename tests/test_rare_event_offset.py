@@ -13,36 +13,19 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from jamming.forcevolume import force_volume, log_sphere_area
 from jamming.forcevolume.rare_event_run import log_mean_exp
-from jamming.packings.contacts import count_contacts
 
 FILES = ("2d_polyuniform_N64_Lp-4.0.nc", "3d_bi_N128_Lp-4.0.nc")
 
 
-def _basis(packing):
-    """Orthonormal SSS basis by dense SVD of the rigidity matrix, and Delta Z."""
-    pos, diam, box = packing.positions, packing.diameters, packing.box_length
-    contacts, stable, count = count_contacts(pos, diam, box)
-    n, d = pos.shape
-    index = -np.ones(n, dtype=int)
-    index[stable] = np.arange(stable.sum())
-    R = np.zeros((contacts.n_contacts, d * int(stable.sum())))
-    for q, (a, b) in enumerate(contacts.pairs):
-        R[q, d * index[b] : d * index[b] + d] += contacts.normals[q]
-        R[q, d * index[a] : d * index[a] + d] -= contacts.normals[q]
-    F = scipy.linalg.null_space(R.T, rcond=1e-9)
-    return F, count.delta_z
-
-
 @pytest.fixture(scope="module")
-def packing_cones(goodrich):
+def packing_cones(sss_basis):
     cones = []
     for name in FILES:
         for i in range(10):
-            F, dz = _basis(goodrich(name, i))
+            F, dz, _ = sss_basis(name, i)
             if 2 <= dz <= 6 and len(cones) < 8:
                 exact = force_volume(F, method="exact")
                 if exact.converged and exact.log_stderr < 1e-4:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import job_stats
 from matplotlib.colors import to_hex
 
 from jamming import io, scaling
@@ -34,18 +35,6 @@ SCENES = [
     *sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").glob("*.yaml")),
 ]
 FOUR_D = [(2, 256), (3, 256), (4, 256), (5, 144)]
-
-
-def _job_counts(text: str) -> dict[str, int]:
-    """rule -> jobs from the first 'Job stats' table of a dry run."""
-    table = text.split("Job stats:", 1)[1]
-    counts = {}
-    for line in table.splitlines()[3:]:
-        parts = line.split()
-        if len(parts) != 2 or not parts[1].isdigit():
-            break
-        counts[parts[0]] = int(parts[1])
-    return counts
 
 
 @pytest.mark.parametrize("scene", ["config.yaml", "configs/medium.yaml"])
@@ -69,7 +58,7 @@ def test_scene_dry_run(tmp_path, snakemake_bin, scene):
     )
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     text = run.stdout + run.stderr
-    counts = _job_counts(text)
+    counts = job_stats(text)
     n_series = len(systems) * len(config["seeds"])
     # the Figure 1 series is one more ladder unless it is one of the scene's series
     fig1 = config["figure1"]

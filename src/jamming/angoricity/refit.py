@@ -209,6 +209,22 @@ def _no_fit(curve, settings, reason):
     return FitOutput(doc, cols)
 
 
+def _range_settings(settings: AngoricitySettings, boot: np.ndarray | None, n: int) -> dict:
+    """Keyword arguments of the range's selection, shared by the data's
+    (:func:`~jamming.angoricity.fit.find_fit_range`) and the replicates'
+    (:class:`~jamming.angoricity.reselect.RangeSelector`): the same settings and noise."""
+    return {
+        "P_min": settings.fit_P_min,
+        "P_cap": settings.fit_P_max,
+        "window_decades": settings.residual_window_decades,
+        "z_max": settings.residual_z_max,
+        "min_decades": settings.fit_min_decades,
+        "boot": boot,
+        "n_series": n,
+        "smoothing_decades": settings.noise_smoothing_decades,
+    }
+
+
 def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) -> FitOutput:
     """Fit, errors from refitting every replicate, branches, collapse numbers, warnings."""
     P, alpha, n = curve.P, curve.alpha, curve.n_series
@@ -222,14 +238,7 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
             P,
             alpha,
             cov,
-            settings.fit_P_min,
-            settings.fit_P_max,
-            settings.residual_window_decades,
-            settings.residual_z_max,
-            settings.fit_min_decades,
-            boot,
-            n,
-            settings.noise_smoothing_decades,
+            **_range_settings(settings, boot, n),
             test=boot is not None and boot.shape[0] >= 3 and n > 1,
         )
     except ValueError as exc:
@@ -310,19 +319,7 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
     else:
         # Every replicate re-finds its fit range (the data's settings and noise model) and
         # refits there: the range's selection is part of every error below.
-        selector = RangeSelector(
-            P,
-            alpha,
-            cov,
-            settings.fit_P_min,
-            settings.fit_P_max,
-            settings.residual_window_decades,
-            settings.residual_z_max,
-            settings.fit_min_decades,
-            boot,
-            n,
-            settings.noise_smoothing_decades,
-        )
+        selector = RangeSelector(P, alpha, cov, **_range_settings(settings, boot, n))
         sel = selector.select(boot, replicates=True)
         A_b, off_b, Pc_b = sel.A, sel.offset, sel.P_c
         fixed = boot @ M.T  # the data's range kept: for the branches and for comparison

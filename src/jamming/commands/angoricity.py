@@ -34,6 +34,24 @@ FIT_OPTIONS = (
 )
 
 
+def add_fit_options(p, help_format: str = "{} (default: %(default)s)") -> None:
+    """One float option per :data:`FIT_OPTIONS` setting (``--residual-z-max``, ...), its
+    default the schema's; ``help_format`` makes the help from the setting's text."""
+    for key, text in FIT_OPTIONS:
+        p.add_argument(
+            "--" + key.replace("_", "-"),
+            dest=key,
+            type=float,
+            default=default(f"angoricity.{key}"),
+            help=help_format.format(text),
+        )
+
+
+def fit_option_values(args) -> dict:
+    """The :data:`FIT_OPTIONS` settings parsed by :func:`add_fit_options`, by name."""
+    return {key: getattr(args, key) for key, _ in FIT_OPTIONS}
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "angoricity",
@@ -88,14 +106,7 @@ def register(subparsers) -> None:
         help="cap of the fit range; its top is found from the data below it"
         " (default: %(default)s = the top of the ladder)",
     )
-    for key, text in FIT_OPTIONS:
-        p.add_argument(
-            "--" + key.replace("_", "-"),
-            dest=key,
-            type=float,
-            default=default(f"angoricity.{key}"),
-            help=f"{text} (default: %(default)s)",
-        )
+    add_fit_options(p)
     p.add_argument(
         "--n-bootstrap",
         type=int,
@@ -129,7 +140,7 @@ def run(args) -> int:
         fit_P_max=args.fit_P_max,
         n_bootstrap=args.n_bootstrap,
         bridge_gaps=args.bridge_gaps,
-        **{key: getattr(args, key) for key, _ in FIT_OPTIONS},
+        **fit_option_values(args),
     )
     series = [load_samples(path) for path in args.inputs]
     system_of(series)  # distinct series of one system, before any work

@@ -21,7 +21,7 @@ SUMMARY_KIND = "thinning_summary"
 
 
 def _fit_options(p) -> None:
-    from jamming.commands.angoricity import FIT_OPTIONS
+    from jamming.commands.angoricity import add_fit_options
 
     p.add_argument(
         "--estimator",
@@ -44,14 +44,7 @@ def _fit_options(p) -> None:
         p.add_argument(
             "--" + key.replace("_", "-"), dest=key, type=float, default=default(f"angoricity.{key}")
         )
-    for key, text in FIT_OPTIONS:
-        p.add_argument(
-            "--" + key.replace("_", "-"),
-            dest=key,
-            type=float,
-            default=default(f"angoricity.{key}"),
-            help=f"angoricity: {text}",
-        )
+    add_fit_options(p, "angoricity: {}")
     p.add_argument("--min-pn2", type=float, default=default("scaling.B_min_PN2"))
     p.add_argument("--dz-min", type=int, default=default("scaling.fv_delta_z_min"))
     p.add_argument("--dz-max", type=int, default=default("scaling.fv_delta_z_max"))
@@ -157,7 +150,7 @@ def register(subparsers) -> None:
 
 def _settings(args, m: int):
     from jamming.angoricity import AngoricitySettings
-    from jamming.commands.angoricity import FIT_OPTIONS
+    from jamming.commands.angoricity import fit_option_values
     from jamming.scaling import FitOptions
 
     angoricity = AngoricitySettings.from_config(
@@ -168,7 +161,7 @@ def _settings(args, m: int):
         bridge_gaps=args.bridge_gaps,
         fit_P_min=args.fit_P_min,
         fit_P_max=args.fit_P_max,
-        **{key: getattr(args, key) for key, _ in FIT_OPTIONS},
+        **fit_option_values(args),
     )
     opts = FitOptions(
         min_pn2=args.min_pn2, dz_min=args.dz_min, dz_max=args.dz_max,

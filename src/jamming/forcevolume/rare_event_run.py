@@ -23,6 +23,17 @@ import numpy as np
 from jamming.forcevolume.rare_event_kernels import ess_sweep
 
 
+def whitened_sweep(w, X, BX, HX, NU, beta, cq, seed, max_shrink, moves):
+    """One :func:`~jamming.forcevolume.rare_event_kernels.ess_sweep` of the rows of X along
+    the draws NU, with the constants of the whitened cone ``w``; X, BX = X B^T and
+    HX = X H are updated in place. Returns the kernel's counters."""
+    BN = np.ascontiguousarray(NU @ w.Bt)
+    HN = np.ascontiguousarray(NU @ w.H)
+    return ess_sweep(
+        X, BX, HX, NU, BN, HN, w.b0, w.gvec, w.mt, w.mu2, w.mt2, beta, cq, seed, max_shrink, moves
+    )
+
+
 def log_mean_exp(v):
     mx = np.max(v)
     if not np.isfinite(mx):
@@ -153,26 +164,9 @@ def smc_run(
                 if np.corrcoef(u0, u)[0, 1] <= decorrelation:
                     break
             NU = rng.standard_normal(X.shape) * math.sqrt(s)
-            BN = np.ascontiguousarray(NU @ w.Bt)
-            HN = np.ascontiguousarray(NU @ w.H)
             seed = int(rng.integers(1, 2**31 - 1))
-            st, sa, ns, nc, nr = ess_sweep(
-                X,
-                BX,
-                HX,
-                NU,
-                BN,
-                HN,
-                w.b0,
-                w.gvec,
-                w.mt,
-                w.mu2,
-                w.mt2,
-                beta,
-                (1.0 - beta) / c,
-                seed,
-                max_shrink,
-                moves,
+            st, sa, ns, nc, nr = whitened_sweep(
+                w, X, BX, HX, NU, beta, (1.0 - beta) / c, seed, max_shrink, moves
             )
             acc_t += st
             acc_arc += sa

@@ -289,7 +289,8 @@ def _plot(frame, stem: Path) -> None:
         title="error vs Delta Z (x: method stopped)",
     )
     ax.legend(fontsize=8)
+    from jamming.figures.style import save
+
     stem.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(stem.with_suffix(".pdf"))
-    fig.savefig(stem.with_suffix(".png"), dpi=120)
+    save(fig, stem.with_suffix(""))  # atomic, with provenance in the metadata
     print(f"wrote {stem.with_suffix('.pdf')} and {stem.with_suffix('.png')}")
