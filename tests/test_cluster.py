@@ -476,12 +476,6 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
 @pytest.mark.cluster
 @pytest.mark.workflow
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="not yet seen passing end to end: on 2026-12-15 a job killed at its limit while"
-    " it removed its finished step store left steps without settings.json and the retry"
-    " refused; StepStore.discard now removes settings.json last (tests/test_store.py)",
-)
 def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path):
     """The 24 h limit scaled down to SLURM's smallest, one minute: a ladder job that needs
     more is killed at its limit (TIMEOUT), resubmitted by the profile's retries, resumes
@@ -497,13 +491,15 @@ def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path
 def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
     scene["seeds"] = [0]
-    scene["systems"] = [{"d": 3, "N": 32}]
-    # ~17,000 small steps (each writes its checkpoint): over a minute here (3,500 took
-    # 15 s once the ladder's continuation landed)
-    scene["packing"]["n_per_decade"] = 5000
+    scene["systems"] = [{"d": 3, "N": 512}]
+    # ~1,750 steps of ~0.1 s: over a minute. Not more steps of a smaller N: an attempt
+    # loads the whole step store and the last one writes the series, and at 17,000 steps
+    # of N = 32 that alone took longer than the one-minute limit (every retry was killed
+    # while resuming), a ratio of steps to limit no real job meets (~1,000 steps in 24 h).
+    scene["packing"]["n_per_decade"] = 500
     config = tmp_path / "walltime.yaml"
     config.write_text(yaml.safe_dump(scene))
-    target = "results/packings/d3/N32/seed0.h5"
+    target = "results/packings/d3/N512/seed0.h5"
     reference, remote = tmp_path / "walltime_local", tmp_path / "walltime_slurm"
     reference.mkdir()
     remote.mkdir()
@@ -529,7 +525,7 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     assert run.returncode == 0, "the ladder did not end through its retries\n" + _tail(run)
     states = [j[1] for j in _slurm_jobs(env) if "rule_packings" in j[2]]
     assert states.count("TIMEOUT") >= 1 and len(states) >= 2, (states, text[-3000:])
-    log = (remote / "logs/packings/d3/N32/seed0.log").read_text()
+    log = (remote / "logs/packings/d3/N512/seed0.log").read_text()
     assert re.search(r"resuming from \d+ checkpointed steps", log), log[:2000]
     diffs = _file_differences(reference / target, remote / target)
     assert not diffs, "the resumed ladder differs from the uninterrupted one:\n" + "\n".join(
