@@ -4,7 +4,12 @@
 
 import os
 
-from jamming.config import ConfigError, prepare_job_environment, system_packing, validate_scene
+from jamming.config import (
+    ConfigError,
+    prepare_job_environment,
+    system_packing,
+    validate_scene,
+)
 from jamming.io import config_hash
 
 try:
@@ -120,7 +125,9 @@ def packing_options(wildcards):
     (not where that series is also one of the scene's, whose later stages need it all).
     """
     packing = system_packing(config, wildcards.d, wildcards.N)  # its own P_max, if any
-    options = " ".join(f"{flag} {packing[key]}" for key, flag in PACKING_OPTIONS.items())
+    options = " ".join(
+        f"{flag} {packing[key]}" for key, flag in PACKING_OPTIONS.items()
+    )
     series = (wildcards.d, wildcards.N, wildcards.seed)
     if series == FIGURE1_SERIES and series[:2] not in SCENE_SYSTEMS:
         options += f" --stop-delta-z {config['figure1']['stop_delta_z']}"
