@@ -119,9 +119,17 @@ def test_requests_grow_with_size_and_attempt_and_respect_the_cap(monkeypatch):
         2 * first - 1,
         2 * first,
     )
-    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == cluster.DEFAULT_MAX_RUNTIME_MIN
-    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "2880")
-    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == 2880
+    # the largest job's request, uncapped, is above 10 h: the cap bounds it
+    uncapped = math.ceil(
+        cluster.STARTUP_MINUTES
+        + cluster.SAFETY * cluster.estimated_minutes("packings", 5, 4096, PAPER)
+    )
+    assert uncapped > 600
+    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == min(
+        uncapped, cluster.DEFAULT_MAX_RUNTIME_MIN
+    )
+    monkeypatch.setenv("JAMMING_MAX_RUNTIME_MIN", "600")
+    assert cluster.runtime_minutes("packings", 5, 4096, PAPER) == 600
 
 
 def test_bad_input_is_refused_with_the_value(monkeypatch):

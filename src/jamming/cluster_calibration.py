@@ -41,7 +41,7 @@ AT_100_PER_DECADE = 5.0**LADDER_DENSITY_EXPONENT
 # results/benchmarks/cost_jobs.csv. The others are benchmark tables.
 DEFAULT_RUN = "default scene run, results/benchmarks/cost_jobs.csv"
 LADDER_BENCH = "ladder benchmark at 100 steps per decade"
-MEDIUM_RUN = "medium scene run (partial), results/benchmarks/cost_jobs.csv"
+MEDIUM_RUN = "medium scene run (partial, 063c0f5), results/benchmarks/cost_jobs.csv"
 MEASURED: tuple[Measured, ...] = (
     # -- default scene run --
     Measured("angoricity", 2, 256, 0.002252, DEFAULT_RUN),  # 1 jobs
@@ -68,27 +68,24 @@ MEASURED: tuple[Measured, ...] = (
     Measured("scaling", 0, 0, 0.0625, DEFAULT_RUN),  # 1 jobs, median
     Measured("work_precision", 0, 0, 10.16, DEFAULT_RUN),  # 2 jobs, median
     # -- end of the default scene run --
-    # The medium scene's first series (seed 0 at N = 1024, the jobs finished by 13:40 UTC;
-    # the d = 3 series ended at P ~ 3e-5, 81 steps), results/benchmarks/cost_jobs.csv.
-    Measured("forcevolume", 2, 1024, 0.1248, MEDIUM_RUN),
-    Measured("localpressure", 2, 1024, 0.003354, MEDIUM_RUN),
-    Measured("localpressure", 3, 1024, 0.004372, MEDIUM_RUN),
-    Measured("packings", 2, 1024, 0.414, MEDIUM_RUN),
-    Measured("packings", 3, 1024, 2.285, MEDIUM_RUN),
-    Measured("rigidity", 2, 1024, 0.1131, MEDIUM_RUN),
-    Measured("rigidity", 3, 1024, 0.3875, MEDIUM_RUN),
-    # The ladder at the paper's 100 steps per decade, mean CPU seconds of its jammed steps
-    # (ladder_protocols.csv, continuation, seed 0: the whole series P = 1e-2 .. 1.6e-8, 483
-    # jammed steps; the d = 3, N = 4096 and d = 5, N = 1024 series of the ladder issue,
-    # their first 19 and 71 steps down from P = 1e-2, from their step stores).
-    Measured(
-        "packings", 3, 1024, 0.559 * AT_100_PER_DECADE, LADDER_BENCH + ", ladder_protocols.csv"
-    ),
+    # The medium scene at commit 063c0f5 (the multifrontal Newton factor for N = 1024 in
+    # d >= 3), the N = 1024 jobs finished when the calibration was made (a partial run:
+    # its small systems repeat the default scene's series bit for bit and are left out),
+    # results/benchmarks/cost_jobs.csv. Medians over the jobs (one to three per system).
+    Measured("localpressure", 2, 1024, 0.002318, MEDIUM_RUN),  # 1 job
+    Measured("localpressure", 3, 1024, 0.005317, MEDIUM_RUN),  # 1 job
+    Measured("packings", 2, 1024, 0.1763, MEDIUM_RUN),  # 1 job
+    Measured("packings", 3, 1024, 1.279, MEDIUM_RUN),  # 3 jobs
+    Measured("packings", 4, 1024, 3.109, MEDIUM_RUN),  # 3 jobs
+    Measured("packings", 5, 1024, 8.9, MEDIUM_RUN),  # 1 job
+    Measured("rigidity", 3, 1024, 0.2762, MEDIUM_RUN),  # 1 job
+    Measured("rigidity", 4, 1024, 0.7785, MEDIUM_RUN),  # 2 jobs
+    # The ladder at the paper's 100 steps per decade: the d = 3, N = 4096 series of the
+    # ladder issue, the mean CPU seconds of its first 19 steps down from P = 1e-2 (from its
+    # step store), measured before the multifrontal Newton factor (an upper bound now).
+    # The d = 3 and d = 5, N = 1024 points of that benchmark are replaced by the medium run.
     Measured(
         "packings", 3, 4096, 36.3 * AT_100_PER_DECADE, LADDER_BENCH + ", d3 N4096 seed 0, 19 steps"
-    ),
-    Measured(
-        "packings", 5, 1024, 15.6 * AT_100_PER_DECADE, LADDER_BENCH + ", d5 N1024 seed 0, 71 steps"
     ),
     # results/benchmarks/rigidity.csv: the multifrontal factor at d = 5, N = 4096 (a
     # Delta Z = 20 network): 13.2 s for the counting alone, 14.7 s with the SSS basis;

@@ -379,15 +379,19 @@ def _chart(frame, stem: Path) -> None:
     axes = fig.subplots(1, max(len(stages), 1), squeeze=False)[0]
     for ax, stage in zip(axes, stages, strict=False):
         mine = frame[frame["stage"] == stage]
+        labelled = set()  # one legend entry per d (the scenes share a colour)
         for d, group in mine.groupby("d"):
             ns = np.geomspace(100, 5000, 30)
             ax.plot(ns, [cluster.seconds_per_unit(stage, int(d), int(n)) for n in ns],
                     color=style.color(int(d)), lw=0.8)  # fmt: skip
             for src, sub in group.groupby("source"):
                 filled = src.startswith("scene")
+                label = f"d = {d}" if filled and d not in labelled else None
+                if filled:
+                    labelled.add(d)
                 ax.plot(sub["N"], sub["measured_s_per_unit"], ls="none", marker="o",
                         color=style.color(int(d)), mfc=style.color(int(d)) if filled else "none",
-                        label=f"d = {d}" if filled else None)  # fmt: skip
+                        label=label)  # fmt: skip
         ax.set(xscale="log", yscale="log", xlabel="N", title=stage)
     axes[0].set_ylabel("CPU s per unit")
     axes[0].legend(frameon=False)
