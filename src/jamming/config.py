@@ -200,7 +200,7 @@ def check_scene(config: Mapping[str, Any]) -> None:
                 f"config key 'localpressure.m': m={m} must be smaller than N={n} of {key}"
                 f" (a cluster is a particle and its m nearest neighbours; expected m <= N - 1)"
             )
-        P_max = system.get("P_max", config["packing"]["P_max"])
+        P_max = system_packing(config, d, n)["P_max"]
         if "P_max" in system and not (
             config["packing"]["P_start"] < P_max <= config["packing"]["P_max"]
         ):

@@ -228,32 +228,10 @@ class MultifrontalCholesky:
         B = np.asarray(B, dtype=np.float64)
         vector = B.ndim == 1
         X = np.array(B.reshape(self.n, -1)[self.perm], order="C")
-        if self.indefinite:
-            return self._solve_ldl(X, vector)
-        for t in range(self.parent.size):  # forward: L Y = B
-            s, e = self.start[t], self.start[t + 1]
-            if e == s:
-                continue
-            Y = dtrsm(1.0, self._pivot_blocks[t], X[s:e], lower=1)
-            X[s:e] = Y
-            if self.update[t].size:
-                X[self.update[t]] -= self._below_blocks[t] @ Y
-        for t in range(self.parent.size - 1, -1, -1):  # backward: L^T X = Y
-            s, e = self.start[t], self.start[t + 1]
-            if e == s:
-                continue
-            Z = X[s:e]
-            if self.update[t].size:
-                Z = Z - self._below_blocks[t].T @ X[self.update[t]]
-            X[s:e] = dtrsm(1.0, self._pivot_blocks[t], Z, lower=1, trans_a=1)
-        out = np.empty_like(X)
-        out[self.perm] = X
-        return out.ravel() if vector else out
-
-    def _solve_ldl(self, X: np.ndarray, vector: bool) -> np.ndarray:
-        # A Cholesky node stores L and B L^-T, an L D L^T node its factor and B itself.
-        # Forward: y_t = L^-1 b_t, b_U -= (B L^-T) y_t, or z_t = A^-1 b_t, b_U -= B z_t;
-        # backward: x_t = L^-T (y_t - (B L^-T)^T x_U), or x_t = z_t - A^-1 B^T x_U.
+        # A Cholesky node stores L and B L^-T, an L D L^T node (indefinite mode) its
+        # factor and B itself. Forward: y_t = L^-1 b_t, b_U -= (B L^-T) y_t, or
+        # z_t = A^-1 b_t, b_U -= B z_t; backward: x_t = L^-T (y_t - (B L^-T)^T x_U), or
+        # x_t = z_t - A^-1 B^T x_U.
         for t in range(self.parent.size):
             s, e = self.start[t], self.start[t + 1]
             if e == s:

@@ -223,8 +223,9 @@ class Factor:
 
 
 # From this many dofs on (in d >= 3) the multifrontal factor is faster than SuperLU
-# (benchmarks/bench_newton_factor.py, N = 1024: ~2x in d = 3, ~7x in d = 4, ~5x in d = 5
-# with the inertia; below ~1000 dofs they are about even, and in d = 2 SuperLU wins).
+# (benchmarks/bench_newton_factor.py, N = 1024: 2.4x in d = 3, 4.9x in d = 4, 5.1x in
+# d = 5 with the inertia; below ~1000 dofs they differ by milliseconds, and in d = 2
+# SuperLU wins).
 MULTIFRONTAL_MIN_DOFS = 2500
 
 
