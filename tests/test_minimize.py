@@ -117,7 +117,9 @@ def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
     """Above MULTIFRONTAL_MIN_DOFS (d >= 3) the Newton matrix is factored by the
     multifrontal L D L^T: its solves equal SuperLU's to round-off, at a minimum (no
     negative eigenvalue) and on a saddle (the random start), where it counts the same
-    negative eigenvalues as SuperLU's pivots."""
+    negative eigenvalues as SuperLU's pivots. The saddle's factors get a rattler spring of
+    1e-6: with the tiny default the random right-hand side pushes its rattlers sideways
+    against 1e-12 contact stiffnesses, and two correct solvers agree only to about 1e-4."""
     import jamming.packings.newton as newton
     from jamming.packings.neighbors import build_pairs
 
@@ -134,7 +136,8 @@ def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
             lo = np.zeros_like(hi) if lo is None else lo
             pairs = build_pairs(hi, diam, box, 0.05 * diam.min())
             state = newton.network_state(hi, lo, diam, box, pairs)
-            factors[threshold, name] = newton.Factor(hi, diam, box, state)
+            spring = 1e-6 if name == "start" else None
+            factors[threshold, name] = newton.Factor(hi, diam, box, state, spring)
     lu, mf = factors[10**9, "minimum"], factors[0, "minimum"]
     assert (lu.method, mf.method) == ("superlu", "multifrontal")
     assert lu.negative == mf.negative == 0

@@ -35,6 +35,14 @@ from jamming.packings.precise import accumulate_forces, pair_geometry
 from jamming.packings.space import nearest_image
 
 LONG = np.longdouble
+# The sideways spring on rattler dofs, relative to a contact's stiffness 2 / s^2: a rattler
+# touching fewer than d particles has a singular block without it, and it need do no
+# more than make that block invertible. At 1e-6 (before) it biased the step of a rattler
+# on a nearly flat cage (weak stiffness about 5e-7 across it): Newton converged at about
+# 2/3 per step and stalled above the tolerance (docs/stages/packings.md, "Rattlers in the
+# Newton system"). The price of 1e-12: a right-hand side with a sideways part on a
+# rattler is amplified by up to 1e12 (the Newton step's forces have almost none).
+RATTLER_SPRING = 1e-12
 
 __all__ = [
     "CG_RTOL",
@@ -43,6 +51,7 @@ __all__ = [
     "MULTIFRONTAL_MIN_DOFS",
     "Factor",
     "NetworkState",
+    "RATTLER_SPRING",
     "dd_add",
     "network_dofs",
     "network_hessian",
@@ -161,8 +170,11 @@ def network_dofs(state: NetworkState) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return (particles[:, None] * d + np.arange(d)[None, :]).ravel(), particles, stable
 
 
-def network_hessian(hi, diameters, box_length, state: NetworkState):
-    """The Newton matrix of ``state``'s network on :func:`network_dofs` (CSC), and dofs."""
+def network_hessian(hi, diameters, box_length, state: NetworkState, spring: float | None = None):
+    """The Newton matrix of ``state``'s network on :func:`network_dofs` (CSC), and dofs.
+
+    ``spring``: the sideways spring on rattler dofs relative to a contact's stiffness
+    (default :data:`RATTLER_SPRING`)."""
     n, d = hi.shape
     dofs, particles, stable = network_dofs(state)
     # Pairs that involve a rattler get only their positive part k n n^T (Gauss-Newton):
@@ -179,7 +191,7 @@ def network_hessian(hi, diameters, box_length, state: NetworkState):
     # A rattler touching one particle has no stiffness sideways: a small spring there.
     rattler = np.repeat(~stable[particles], d)
     if rattler.any():
-        mu = 1e-6 * 2.0 / float(diameters.max()) ** 2
+        mu = (RATTLER_SPRING if spring is None else spring) * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
     return a, dofs
 
@@ -196,8 +208,8 @@ class Factor:
     mode: a saddle costs no more than a minimum); elsewhere SuperLU's symmetric LU.
     Either way the inertia comes from the pivots (Sylvester)."""
 
-    def __init__(self, hi, diameters, box_length, state: NetworkState):
-        a, self.dofs = network_hessian(hi, diameters, box_length, state)
+    def __init__(self, hi, diameters, box_length, state: NetworkState, spring=None):
+        a, self.dofs = network_hessian(hi, diameters, box_length, state, spring)
         self.key = state.pairs.tobytes()
         self.negative = None
         d = hi.shape[1]
