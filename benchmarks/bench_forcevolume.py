@@ -188,7 +188,8 @@ def cap_proof(args) -> int:
         argv = ["scaling", "--rigidity", *map(str, rigidity), "--forcevolume"]
         argv += [*map(str, outputs), "--angoricity", *map(str, curves)]
         argv += ["--estimator", scene["angoricity"]["main_estimator"]]
-        argv += ["--min-pn2", str(sc["B_min_PN2"]), "--dz-min", str(sc["fv_delta_z_min"])]
+        argv += ["--min-pn2", str(sc["B_min_PN2"]), "--B-max-P", str(sc["B_max_P"])]
+        argv += ["--dz-min", str(sc["fv_delta_z_min"])]
         if sc["fv_delta_z_max"] is not None:
             argv += ["--dz-max", str(sc["fv_delta_z_max"])]
         argv += ["--n-bootstrap", str(sc["n_bootstrap"]), "--m", str(scene["localpressure"]["m"])]

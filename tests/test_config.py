@@ -161,10 +161,21 @@ def test_scaling_and_figure_commands_take_their_defaults_from_the_schema():
         ]
     )
     assert args.min_pn2 == default("scaling.B_min_PN2")
+    assert args.max_P == default("scaling.B_max_P")
     assert args.dz_min == default("scaling.fv_delta_z_min")
     assert args.dz_max == default("scaling.fv_delta_z_max")
     assert args.n_bootstrap == default("scaling.n_bootstrap")
     assert args.estimator == default("angoricity.main_estimator")
     assert args.m == default("localpressure.m")
+    thinning = [
+        ["thinning", "--rigidity", "r", "--forcevolume", "f", "--localpressure", "l"]
+        + ["--out", "o", "--cheapest-out", "c"],
+        ["thinning-proxy", "--fine", "a", "--coarse", "b"],
+    ]
+    for argv in thinning:
+        args = parser.parse_args(argv)
+        assert args.min_pn2 == default("scaling.B_min_PN2")
+        assert args.max_P == default("scaling.B_max_P")
+        assert parser.parse_args([*argv, "--B-max-P", "0.05"]).max_P == 0.05
     args = parser.parse_args(["figure", "fig4_constants", "--summary", "s", "--out", "o"])
     assert args.formats == default("figures.formats")

@@ -43,6 +43,7 @@ def test_a_string_that_is_not_a_number_is_refused_with_how_to_write_it():
         ("packing", "P_tolerance"),
         ("packing", "residual_tolerance"),
         ("scaling", "B_min_PN2"),
+        ("scaling", "B_max_P"),
         ("forcevolume", "exact_time_budget"),
         ("angoricity", "fit_P_max"),
     ],

@@ -166,6 +166,18 @@ def test_benchmark_block_shows_its_columns(tmp_path):
     assert lines[2] == "| total | 4096 | 5 | 50 | 10000 | 0.641 |"
     assert "Run settings: quick: true." in body
     assert "`results/benchmarks/localpressure.csv`" in body
+    # another scene's copy of the same benchmark: its columns, its own file
+    io.write_csv(
+        tmp_path / "scenes" / "medium" / "benchmarks" / "localpressure.csv",
+        frame.assign(N=1024),
+        "benchmark",
+        record,
+    )
+    body, shown = docs_pages.render("benchmark:localpressure:medium", tmp_path)
+    assert body.splitlines()[0] == "| part | N | d | m | n_clusters | seconds_median |"
+    assert "| total | 1024 | 5 | 50 | 10000 | 0.641 |" in body
+    assert shown == "results/scenes/medium/benchmarks/localpressure.csv"
+    assert docs_pages.render("benchmark:localpressure:paper", tmp_path)[0] is None
 
 
 def test_indented_marker_is_not_a_block(tmp_path):

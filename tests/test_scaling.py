@@ -47,6 +47,69 @@ def test_fit_B_failure_modes():
         scaling.fit_B(np.ones(3), 10, np.array([-1e-3, 1e-2, 1e-1]), 1.0)
 
 
+def _saturating_ladder(B=6.0, N=256, P_sat=0.1):
+    """Delta Z = B N sqrt(P) up to P_sat, growing as P^0.35 above it (contacts saturate)."""
+    P = np.logspace(-4, np.log10(0.316), 36)
+    dz = B * N * np.sqrt(P) * np.where(P > P_sat, (P_sat / P) ** 0.15, 1.0)
+    return dz, N, P
+
+
+def test_fit_B_upper_pressure_bound_removes_the_saturation_bias():
+    dz, N, P = _saturating_ladder()
+    assert np.count_nonzero(P > 0.1) >= 4
+    capped = scaling.fit_B(dz, N, P, 10.0, max_P=0.1)
+    assert capped.slope == pytest.approx(6.0, rel=1e-12)
+    assert capped.x_range[1] <= 0.1
+    assert capped.n_points == np.count_nonzero((P * N**2 >= 10.0) & (P <= 0.1))
+    # without the cap the saturated steps, the largest Delta Z, pull B low
+    uncapped = scaling.fit_B(dz, N, P, 10.0)
+    assert uncapped.slope < 6.0 * (1 - 0.01)
+    assert uncapped.n_points == np.count_nonzero(P * N**2 >= 10.0)
+    # steps above the cap are ignored: corrupt them and the fit does not move
+    dz_bad = np.where(P > 0.1, 1e6, dz)
+    assert scaling.fit_B(dz_bad, N, P, 10.0, 0.1).slope == pytest.approx(6.0, rel=1e-12)
+
+
+def test_fit_B_needs_two_steps_inside_both_bounds():
+    P = np.array([1e-3, 1e-2, 1e-1, 0.3])
+    N = 100  # P N^2 = 10, 100, 1000, 3000
+    dz = 6.0 * N * np.sqrt(P)
+    # each bound alone leaves enough steps; together only P = 1e-1
+    assert scaling.fit_B(dz, N, P, 500.0).n_points == 2
+    assert scaling.fit_B(dz, N, P, 1.0, 0.01).n_points == 2
+    with pytest.raises(ValueError, match=r"scaling\.B_max_P") as err:
+        scaling.fit_B(dz, N, P, 500.0, max_P=0.2)
+    message = str(err.value)
+    assert "scaling.B_min_PN2" in message and "P <= 0.2" in message and "P N^2 >= 500" in message
+    assert "[0.001, 0.3]" in message  # the pressures the ladder has
+
+
+@pytest.mark.parametrize("max_P", [0.0, -0.1, math.nan])
+def test_fit_B_refuses_a_non_positive_upper_bound(max_P):
+    dz, N, P = _saturating_ladder()
+    with pytest.raises(ValueError, match=rf"scaling\.B_max_P\) must be positive, got {max_P}"):
+        scaling.fit_B(dz, N, P, 10.0, max_P=max_P)
+    with pytest.raises(ValueError, match=rf"max_P \(scaling\.B_max_P\).*got {max_P}"):
+        options(max_P=max_P)
+
+
+def test_fit_system_and_B_d_use_the_upper_bound():
+    sd = synthetic_system(N=128)
+    # saturate the top of the ladder (the synthetic ladder reaches P = 0.1)
+    P = sd.ladder["P"].to_numpy()
+    sat = 0.03
+    sd.ladder["delta_z"] = sd.ladder["delta_z"] * np.where(P > sat, (sat / P) ** 0.15, 1.0)
+    row, diag = scaling.fit_system(sd, options(n_bootstrap=5, min_pn2=10.0, max_P=sat))
+    assert row["B"] == pytest.approx(B_TRUE, rel=1e-12)
+    assert diag["B_fit"]["range"] == f"P N^2 >= 10, P <= {sat:g}"
+    assert diag["B_fit"]["P_range"][1] <= sat
+    assert scaling.fit_B_dimension([sd], options(n_bootstrap=5, max_P=sat))[2].value == (
+        pytest.approx(B_TRUE, rel=1e-12)
+    )
+    row_all, _ = scaling.fit_system(sd, options(n_bootstrap=5, min_pn2=10.0, max_P=math.inf))
+    assert row_all["B"] < B_TRUE * (1 - 0.01)
+
+
 def test_fit_force_volume_noiseless_exact_uses_medians():
     dz = np.repeat(np.arange(0, 12), 5)
     lv = math.log(0.9) + dz * math.log(0.02)
@@ -209,15 +272,23 @@ def test_options_come_from_the_schema():
 
     opts = FitOptions.from_config()
     assert opts.min_pn2 == default("scaling.B_min_PN2")
+    assert opts.max_P == default("scaling.B_max_P") == FitOptions.from_config(None).max_P
     assert opts.dz_min == default("scaling.fv_delta_z_min")
     assert opts.dz_max == default("scaling.fv_delta_z_max")
     assert opts.n_bootstrap == default("scaling.n_bootstrap")
     assert opts.m == default("localpressure.m")
     scene = {
-        "scaling": {"B_min_PN2": 3.0, "fv_delta_z_min": 2, "fv_delta_z_max": 9, "n_bootstrap": 7},
+        "scaling": {
+            "B_min_PN2": 3.0,
+            "B_max_P": 0.05,
+            "fv_delta_z_min": 2,
+            "fv_delta_z_max": 9,
+            "n_bootstrap": 7,
+        },
         "localpressure": {"m": 12},
     }
-    assert FitOptions.from_config(scene) == FitOptions(3.0, 2, 9, 7, 12)
+    assert FitOptions.from_config(scene) == FitOptions(3.0, 0.05, 2, 9, 7, 12)
+    assert options(max_P=math.inf).max_P == math.inf  # no upper bound
     with pytest.raises(
         ValueError, match=r"n_bootstrap \(scaling.n_bootstrap\) must be >= 0, got -1"
     ):

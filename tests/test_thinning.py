@@ -359,6 +359,7 @@ def test_the_rule_on_the_ci_scene_dry_run(tmp_path, repo, snakemake_bin):
     # null knobs are left to the scene; the ci scene's settings reach the refits
     assert "--strides" not in line and "--seeds" not in line
     assert "--n-bootstrap 20" in line and "--bridge-gaps" in line
+    assert "--min-pn2 3 --B-max-P 0.1" in line  # the scene's B fit range reaches the refits
     assert "results/thinning/thinning_P_c.png" in run.stdout
 
 

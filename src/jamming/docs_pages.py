@@ -186,7 +186,8 @@ def source_of(name: str) -> str:
 
     ``summary`` and ``claims``: this run's summary table; ``summary:<scene>`` and
     ``claims:<scene>``: the copy of another scene's in ``scenes/<scene>/tables/``;
-    ``run:<scene>``: ``benchmarks/scene_runs.csv``; ``benchmark:<name>``: that benchmark.
+    ``run:<scene>``: ``benchmarks/scene_runs.csv``; ``benchmark:<name>``: that benchmark;
+    ``benchmark:<name>:<scene>``: the copy of another scene's in ``scenes/<scene>/benchmarks/``.
     """
     kind, _, arg = name.partition(":")
     if kind in ("summary", "claims"):
@@ -194,10 +195,11 @@ def source_of(name: str) -> str:
     if kind == "run" and arg:
         return "benchmarks/scene_runs.csv"
     if kind == "benchmark" and arg:
-        return f"benchmarks/{arg}.csv"
+        bench, _, scene = arg.partition(":")
+        return f"scenes/{scene}/benchmarks/{bench}.csv" if scene else f"benchmarks/{bench}.csv"
     raise ValueError(
         f"unknown generated block {name!r} (known: summary[:<scene>], claims[:<scene>],"
-        " run:<scene>, benchmark:<name>)"
+        " run:<scene>, benchmark:<name>[:<scene>])"
     )
 
 
@@ -270,7 +272,7 @@ def render(name: str, results: Path) -> tuple[str | None, str]:
         if kind == "claims":
             return docs_claims.claims_block(source), source.shown
         return docs_claims.run_block(source, arg), source.shown
-    return benchmark_block(arg, source), source.shown
+    return benchmark_block(arg.partition(":")[0], source), source.shown
 
 
 # --- pages -------------------------------------------------------------------------

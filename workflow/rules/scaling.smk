@@ -33,6 +33,7 @@ rule scaling:
     params:
         estimator=config["angoricity"]["main_estimator"],
         min_pn2=config["scaling"]["B_min_PN2"],
+        max_P=config["scaling"]["B_max_P"],
         dz_min=config["scaling"]["fv_delta_z_min"],
         dz_max=(
             ""
@@ -45,7 +46,8 @@ rule scaling:
     shell:
         "jamming scaling --rigidity {input.rigidity} --forcevolume {input.forcevolume}"
         " --angoricity {input.angoricity} --estimator {params.estimator}"
-        " --min-pn2 {params.min_pn2} --dz-min {params.dz_min} {params.dz_max}"
+        " --min-pn2 {params.min_pn2} --B-max-P {params.max_P}"
+        " --dz-min {params.dz_min} {params.dz_max}"
         " --n-bootstrap {params.n_bootstrap} --m {params.m} --seed 0"
         " --config-hash {params.config_hash} --out {output.summary}"
         " --fits-out {output.fits} --entropy-out {output.entropy} > {log} 2>&1"

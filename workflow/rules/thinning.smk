@@ -68,6 +68,7 @@ rule thinning:
             else "--no-bridge-gaps"
         ),
         min_pn2=config["scaling"]["B_min_PN2"],
+        max_P=config["scaling"]["B_max_P"],
         dz_min=config["scaling"]["fv_delta_z_min"],
         dz_max=(
             ""
@@ -82,7 +83,8 @@ rule thinning:
         " --localpressure {input.localpressure} --packings {input.packings}"
         " {params.knobs} --estimator {params.estimator}"
         " --angoricity-bootstrap {params.angoricity_bootstrap} {params.bridge}"
-        " {params.angoricity} --min-pn2 {params.min_pn2} --dz-min {params.dz_min}"
+        " {params.angoricity} --min-pn2 {params.min_pn2} --B-max-P {params.max_P}"
+        " --dz-min {params.dz_min}"
         " {params.dz_max} --n-bootstrap {params.n_bootstrap} --seed 0"
         " --config-hash {params.config_hash} --out {output.table}"
         " --cheapest-out {output.cheapest} --summary-out {output.summary}"

@@ -363,6 +363,16 @@ properties:
         description: >
           Fit Delta Z = B N sqrt(P) over the ladder steps with P N^2 >= this (the scaling
           regime P N^2 >> 1; below it Delta Z is O(1)).
+      B_max_P:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.1
+        description: >
+          Fit Delta Z = B N sqrt(P) only over the ladder steps with P <= this (as well as
+          P N^2 >= B_min_PN2): the relation is the leading order near jamming, and above
+          P ~ 0.1 the contacts saturate and the local exponent d ln(Delta Z) / d ln P falls
+          below 1/2. The fit through the origin is dominated by the largest Delta Z, so
+          without this bound those steps pull B low.
       fv_delta_z_min:
         type: integer
         minimum: 0

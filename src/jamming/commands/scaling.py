@@ -36,6 +36,13 @@ def register(subparsers) -> None:
         help="B fit range: ladder steps with P N^2 >= this (config scaling.B_min_PN2)",
     )
     p.add_argument(
+        "--B-max-P",
+        dest="max_P",
+        type=float,
+        default=default("scaling.B_max_P"),
+        help="B fit range: ladder steps with P <= this, near jamming (config scaling.B_max_P)",
+    )
+    p.add_argument(
         "--dz-min",
         type=int,
         default=default("scaling.fv_delta_z_min"),
@@ -73,7 +80,7 @@ def run(args) -> int:
     from jamming import io, scaling
 
     opts = scaling.FitOptions(
-        min_pn2=args.min_pn2, dz_min=args.dz_min, dz_max=args.dz_max,
+        min_pn2=args.min_pn2, max_P=args.max_P, dz_min=args.dz_min, dz_max=args.dz_max,
         n_bootstrap=args.n_bootstrap, m=args.m, seed=args.seed,
     )  # fmt: skip
     systems = scaling.load_systems(args.rigidity, args.forcevolume, args.angoricity, args.estimator)

@@ -46,6 +46,13 @@ def _fit_options(p) -> None:
         )
     add_fit_options(p, "angoricity: {}")
     p.add_argument("--min-pn2", type=float, default=default("scaling.B_min_PN2"))
+    p.add_argument(
+        "--B-max-P",
+        dest="max_P",
+        type=float,
+        default=default("scaling.B_max_P"),
+        help="B fit range: ladder steps with P <= this (config scaling.B_max_P)",
+    )
     p.add_argument("--dz-min", type=int, default=default("scaling.fv_delta_z_min"))
     p.add_argument("--dz-max", type=int, default=default("scaling.fv_delta_z_max"))
     p.add_argument(
@@ -164,7 +171,7 @@ def _settings(args, m: int):
         **fit_option_values(args),
     )
     opts = FitOptions(
-        min_pn2=args.min_pn2, dz_min=args.dz_min, dz_max=args.dz_max,
+        min_pn2=args.min_pn2, max_P=args.max_P, dz_min=args.dz_min, dz_max=args.dz_max,
         n_bootstrap=args.n_bootstrap, m=m, seed=args.seed,
     )  # fmt: skip
     return opts, angoricity

@@ -1,14 +1,15 @@
 """Delta Z / N against sqrt(P) for every (d, N): the collapse that gives B(d).
 
 Every ladder step of every series (rigidity stage); filled inside the fit range
-P N^2 >= min_pn2 of the scaling stage, open below it; lines B(d) sqrt(P) with B(d) pooled
-over N (summary column ``B_d``).
+P N^2 >= min_pn2, P <= max_P of the scaling stage, open outside it; lines B(d) sqrt(P)
+with B(d) pooled over N (summary column ``B_d``).
 
 Reads the rigidity series, ``summary.csv`` and the scaling diagnostics; fits nothing.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -18,15 +19,18 @@ import pandas as pd
 from jamming.figures import style
 
 
-def plot_collapse(ladders: pd.DataFrame, summary: pd.DataFrame, min_pn2: float):
-    """ladders: columns d, N, P, delta_z (all series)."""
+def plot_collapse(
+    ladders: pd.DataFrame, summary: pd.DataFrame, min_pn2: float, max_P: float = math.inf
+):
+    """ladders: columns d, N, P, delta_z (all series); fit range P N^2 >= min_pn2, P <= max_P."""
     fig = style.figure(style.COLUMN, 2.6)
     ax = fig.add_subplot(111)
     ladders = ladders[ladders["delta_z"] > 0]
     for (d, N), rows in ladders.groupby(["d", "N"]):
         x = np.sqrt(rows["P"].to_numpy())
         y = rows["delta_z"].to_numpy() / N
-        inside = rows["P"].to_numpy() * N**2 >= min_pn2
+        P = rows["P"].to_numpy()
+        inside = (P * N**2 >= min_pn2) & (P <= max_P)
         c, m = style.color(d), style.marker(N)
         ax.scatter(x[inside], y[inside], s=5, marker=m, color=c, lw=0, alpha=0.8, zorder=2)
         ax.scatter(
@@ -57,7 +61,8 @@ def plot_collapse(ladders: pd.DataFrame, summary: pd.DataFrame, min_pn2: float):
         if h.get_label().startswith("$N")
     ]
     ax.legend(handles=handles + n_handles, frameon=False, loc="upper left", ncol=2)
-    ax.set_title(rf"fit range $PN^2 \geq {min_pn2:g}$ (filled)", loc="right", fontsize=6.5)
+    upper = rf", $P \leq {max_P:g}$" if math.isfinite(max_P) else ""
+    ax.set_title(rf"fit range $PN^2 \geq {min_pn2:g}${upper} (filled)", loc="right", fontsize=6.5)
     return fig
 
 
@@ -76,6 +81,10 @@ def make(rigidity: Iterable[str | Path], summary, fits, out_stem, formats=("pdf"
         frames.append(series.table.assign(d=series.d, N=series.N, series=series.seed))
     if not frames:
         raise ValueError("no rigidity series given")
-    min_pn2 = float(load_fits(fits).record["options"]["min_pn2"])
-    fig = plot_collapse(pd.concat(frames, ignore_index=True), load_summary(summary).table, min_pn2)
+    options = load_fits(fits).record["options"]
+    min_pn2 = float(options["min_pn2"])
+    max_P = float(options.get("max_P", math.inf))  # absent in files from before the bound
+    fig = plot_collapse(
+        pd.concat(frames, ignore_index=True), load_summary(summary).table, min_pn2, max_P
+    )
     return style.save(fig, out_stem, formats)

@@ -4,7 +4,8 @@ One row of ``results/tables/summary.csv`` per (d, N), from the results files of 
 earlier stages (docs/science.md section 6):
 
 - ``B``: Delta Z = B N sqrt(P), least squares through the origin over the ladder steps with
-  P N^2 >= ``min_pn2`` (the scaling regime), all series pooled. ``B_d`` is the same fit
+  P N^2 >= ``min_pn2`` (the scaling regime) and P <= ``max_P`` (near jamming), all series
+  pooled. ``B_d`` is the same fit
   pooled over every N of the dimension (the paper's B(d)).
 - ``C``, ``gamma``: ln V_f = ln C + Delta Z ln gamma, ordinary least squares on the median
   ln V_f at each Delta Z (series pooled), Delta Z in [``dz_min``, ``dz_max``].

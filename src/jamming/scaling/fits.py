@@ -2,7 +2,9 @@
 
 - :func:`fit_B`: Delta Z = B N sqrt(P), least squares through the origin over the ladder
   steps with P N^2 >= ``min_pn2`` (the scaling regime P N^2 >> 1; below it Delta Z is
-  O(1) and set by finite-size effects);
+  O(1) and set by finite-size effects) and P <= ``max_P`` (the law is the leading order
+  near jamming: far above it the contacts saturate and Delta Z grows more slowly than
+  sqrt(P); the fit through the origin weighs those largest Delta Z most);
 - :func:`fit_force_volume`: ln V_f = ln C + Delta Z ln gamma, ordinary least squares on
   the median ln V_f at each Delta Z. Fitting in log space keeps every Delta Z at equal
   weight although V_f spans hundreds of decades;
@@ -18,6 +20,7 @@ or know about (d, N) systems: see :mod:`jamming.scaling.system` for that.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -44,10 +47,17 @@ class LinearFit:
     x_range: tuple[float, float]
 
 
-def fit_B(delta_z: np.ndarray, N: np.ndarray | int, P: np.ndarray, min_pn2: float) -> LinearFit:
-    """B from Delta Z = B N sqrt(P), least squares through the origin, over P N^2 >= min_pn2.
+def fit_B(
+    delta_z: np.ndarray,
+    N: np.ndarray | int,
+    P: np.ndarray,
+    min_pn2: float,
+    max_P: float = math.inf,
+) -> LinearFit:
+    """B from Delta Z = B N sqrt(P) through the origin, over P N^2 >= min_pn2 and P <= max_P.
 
-    ``N`` may be one number or one per point (pooling several N of one dimension).
+    ``N`` may be one number or one per point (pooling several N of one dimension);
+    ``max_P = inf`` puts no upper bound on P.
     """
     delta_z = np.asarray(delta_z, dtype=float)
     P = np.asarray(P, dtype=float)
@@ -58,11 +68,20 @@ def fit_B(delta_z: np.ndarray, N: np.ndarray | int, P: np.ndarray, min_pn2: floa
         )
     if np.any(P <= 0) or not np.all(np.isfinite(P)):
         raise ValueError("pressures must be finite and positive")
-    keep = P * N**2 >= min_pn2
+    max_P = float(max_P)
+    if not max_P > 0:  # also refuses NaN
+        raise ValueError(f"max_P (scaling.B_max_P) must be positive, got {max_P}")
+    keep = (P * N**2 >= min_pn2) & (P <= max_P)
     if np.count_nonzero(keep) < 2:
+        available = (
+            f"the ladder has P in [{float(P.min()):.3g}, {float(P.max()):.3g}] and P N^2 up to"
+            f" {float(np.max(P * N**2)):.3g}"
+            if P.size
+            else "the ladder has no steps"
+        )
         raise ValueError(
-            f"fewer than 2 ladder steps with P N^2 >= {min_pn2:g} (scaling.B_min_PN2) to fit"
-            f" Delta Z = B N sqrt(P); the largest P N^2 is {float(np.max(P * N**2)):.3g}"
+            f"fewer than 2 ladder steps with P N^2 >= {min_pn2:g} (scaling.B_min_PN2) and"
+            f" P <= {max_P:g} (scaling.B_max_P) to fit Delta Z = B N sqrt(P): {available}"
         )
     x = N[keep] * np.sqrt(P[keep])
     y = delta_z[keep]

@@ -91,7 +91,9 @@ class SystemData:
 class FitOptions:
     """Fit ranges and bootstrap size (config section ``scaling``, and ``localpressure.m``).
 
-    ``min_pn2`` is ``scaling.B_min_PN2``, ``dz_min``/``dz_max`` are
+    ``min_pn2`` is ``scaling.B_min_PN2``, ``max_P`` is ``scaling.B_max_P`` (the B fit
+    uses the steps with P N^2 >= min_pn2 and P <= max_P; ``inf``: no upper bound),
+    ``dz_min``/``dz_max`` are
     ``scaling.fv_delta_z_min``/``fv_delta_z_max`` (``None``: no upper bound),
     ``n_bootstrap`` is ``scaling.n_bootstrap``, ``m`` is ``localpressure.m`` (used for
     A/(d m) only where the angoricity fit lacks it; ``None``: not computed). Defaults
@@ -99,6 +101,7 @@ class FitOptions:
     """
 
     min_pn2: float
+    max_P: float
     dz_min: int
     dz_max: int | None
     n_bootstrap: int
@@ -108,6 +111,8 @@ class FitOptions:
     def __post_init__(self):
         if not (math.isfinite(self.min_pn2) and self.min_pn2 > 0):
             raise ValueError(f"min_pn2 (scaling.B_min_PN2) must be positive, got {self.min_pn2}")
+        if not self.max_P > 0:  # also refuses NaN; inf is no upper bound
+            raise ValueError(f"max_P (scaling.B_max_P) must be positive, got {self.max_P}")
         if self.n_bootstrap < 0:
             raise ValueError(
                 f"n_bootstrap (scaling.n_bootstrap) must be >= 0, got {self.n_bootstrap}"
@@ -133,6 +138,7 @@ class FitOptions:
             scaling, m = config["scaling"], config["localpressure"]["m"]
         fields = {
             "min_pn2": scaling["B_min_PN2"],
+            "max_P": scaling["B_max_P"],
             "dz_min": scaling["fv_delta_z_min"],
             "dz_max": scaling["fv_delta_z_max"],
             "n_bootstrap": scaling["n_bootstrap"],
@@ -214,7 +220,7 @@ def _fits_once(
     out = {k: math.nan for k in ("B", "gamma", "C", "h_f", "dz_c", "h_f_entropy", "entropy_c")}
     # B and the force-volume fit fail on their own: one failing must not take the other along.
     try:
-        out["B"] = b = fit_B(ladder["delta_z"], N, ladder["P"], opts.min_pn2).slope
+        out["B"] = b = fit_B(ladder["delta_z"], N, ladder["P"], opts.min_pn2, opts.max_P).slope
     except ValueError:
         return out
     try:
@@ -306,7 +312,13 @@ def fit_system(sd: SystemData, opts: FitOptions) -> tuple[dict[str, float], dict
         if has_curve_draws(fit):
             alpha_err = ScaledCurveDraws(fit, sd.curve["P"].to_numpy(dtype=float))
 
-    b_fit = fit_B(sd.ladder["delta_z"].to_numpy(), sd.N, sd.ladder["P"].to_numpy(), opts.min_pn2)
+    b_fit = fit_B(
+        sd.ladder["delta_z"].to_numpy(),
+        sd.N,
+        sd.ladder["P"].to_numpy(),
+        opts.min_pn2,
+        opts.max_P,
+    )
     fv_notes = _force_volume_notes(sd)
     try:
         fv_fit = fit_force_volume(
@@ -370,7 +382,7 @@ def fit_system(sd: SystemData, opts: FitOptions) -> tuple[dict[str, float], dict
         "series": [str(s) for s in sd.series],
         "B_fit": {
             **dataclasses.asdict(b_fit),
-            "range": f"P N^2 >= {opts.min_pn2:g}",
+            "range": f"P N^2 >= {opts.min_pn2:g}, P <= {opts.max_P:g}",
             "P_range": list(b_fit.x_range),
         },
         "force_volume_fit": {
@@ -435,7 +447,7 @@ def fit_B_dimension(
         dz = np.concatenate([f["delta_z"] for f, _ in frames])
         P = np.concatenate([f["P"] for f, _ in frames])
         N = np.concatenate([np.full(f["P"].size, n, dtype=float) for f, n in frames])
-        return fit_B(dz, N, P, opts.min_pn2).slope
+        return fit_B(dz, N, P, opts.min_pn2, opts.max_P).slope
 
     for d in sorted({s.d for s in systems}):
         mine = [s for s in systems if s.d == d]
