@@ -501,6 +501,41 @@ def test_branch_that_unjams_above_the_target_is_reported_with_its_unjammed_state
     assert unjammed["positions"].shape == previous["positions"].shape
 
 
+def test_a_branch_end_where_no_trial_minimises_is_re_jammed_from_fire_s_state(
+    monkeypatch, test_data
+):
+    """The same step, with every decompression that unjams turned into one that does not
+    minimise (as at d=2, N=1024, seed=1, k=-62 of the medium scene: FIRE crawled to its
+    budget next to the branch's end, and no trial came back unjammed). The branch end
+    carries FIRE's end state of the last such trial, and the ladder re-jams from it
+    (before: nothing to re-jam from, and the way down ended there)."""
+    settings = settings_of(protocol="secant", **SEED2)
+    previous, before = _stored_step(test_data, "ladder_d2_N128_seed2_k-51.npz")
+    original = secant.minimize
+    failed = []
+
+    def unjammed_does_not_minimise(positions, diameters, box_length, *args, **kwargs):
+        result = original(positions, diameters, box_length, *args, **kwargs)
+        if not result.jammed:
+            failed.append(result.positions)
+            raise MinimizationError(
+                "injected", 3e-3, result.fire_iterations, 0, positions=result.positions
+            )
+        return result
+
+    monkeypatch.setattr(secant, "minimize", unjammed_does_not_minimise)
+    with pytest.raises(BranchEndError) as info:
+        secant.target_pressure(settings, previous, settings.pressure(-52), previous["dP_dphi"])
+    end = info.value.unjammed
+    assert end is not None and len(failed) >= secant.BRANCH_END_BASES
+    np.testing.assert_array_equal(end["positions"], failed[-1])
+    assert end["phi"] < previous["phi"]
+    step = ladder.next_step(settings, previous, before, -52)
+    assert step["rejams"] >= 1
+    assert abs(step["P"] / settings.pressure(-52) - 1) <= settings.P_tolerance
+    assert step["residual"] <= settings.residual_tolerance
+
+
 @pytest.mark.parametrize("protocol", ["secant", "continuation"])
 def test_a_decompression_that_unjams_is_re_jammed_to_the_target(test_data, protocol):
     """The same step: the unjammed configuration is compressed until it jams (a new

@@ -192,3 +192,14 @@ def test_newton_from_a_tight_fire_result_needs_two_or_three_iterations():
     polished = minimize(x_fire, diam, box)
     assert polished.fire_iterations == 0 and polished.residual <= 1e-10
     assert 1 <= polished.newton_iterations <= 3
+
+
+def test_minimisation_error_carries_fire_s_end_state():
+    x, diam, box = random_start(2, 32, 0.9, seed=1)
+    options = MinimizeOptions(max_fire_iterations=5, fire_retries=0, newton_first_below=0.0)
+    with pytest.raises(MinimizationError) as info:
+        minimize(x, diam, box, options)
+    positions = info.value.positions
+    assert positions.shape == x.shape
+    assert np.all((positions >= 0) & (positions < box))
+    assert not np.array_equal(positions, np.mod(x, box))  # FIRE moved them

@@ -47,13 +47,25 @@ def _schema_default(key: str):
 
 
 class MinimizationError(RuntimeError):
-    """A minimisation did not reach its residual within its budget."""
+    """A minimisation did not reach its residual within its budget.
 
-    def __init__(self, message: str, residual: float, fire_iterations: int, newton_iterations: int):
+    ``positions``: where FIRE left the particles (in the box), or None: a configuration
+    to start from again (a ladder re-jams from it where the branch ended).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        residual: float,
+        fire_iterations: int,
+        newton_iterations: int,
+        positions: np.ndarray | None = None,
+    ):
         super().__init__(message)
         self.residual = residual
         self.fire_iterations = fire_iterations
         self.newton_iterations = newton_iterations
+        self.positions = positions
 
 
 @dataclass(frozen=True)
@@ -240,4 +252,5 @@ def minimize(
         best_residual,
         fire_iterations,
         newton_iterations,
+        np.mod(hi, box_length),
     )

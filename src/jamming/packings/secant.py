@@ -38,8 +38,9 @@ class BranchEndError(ConvergenceError):
     """Decompression: the followed branch of P(phi) ends (unjams) above the target P.
 
     ``unjammed``: the last unjammed trial as a dict (``positions``, ``diameters``,
-    ``phi``), from which the ladder re-jams; None where every failed trial was one that
-    did not minimise.
+    ``phi``), from which the ladder re-jams; where every failed trial below the base was
+    one that did not minimise, the state FIRE left the last of them in; None where there
+    is neither.
     """
 
     def __init__(self, message: str, unjammed: dict | None = None):
@@ -149,6 +150,7 @@ def target_pressure(
     fire_its = newton_its = pair_evals = factorizations = 0
     last = "no trial"
     unjammed = None  # the last unjammed trial: where a re-jam starts
+    unminimised = None  # else the last trial below the base that did not minimise
     stalled = 0
     for attempt in range(1, settings.max_adjustments + 1):
         if unjammed_phi is not None and unjammed_base == base_id and phi <= unjammed_phi:
@@ -172,6 +174,8 @@ def target_pressure(
             trial = None
             phi = packing_fraction(D, L, d)
             last = f"last trial phi={phi:.10g} did not minimise: {exc}"
+            if exc.positions is not None and phi < base_phi:
+                unminimised = {"positions": exc.positions, "diameters": D, "phi": phi}
             if exc.residual <= STALLED_POLISH and stalled < MAX_STALLED_HALVINGS:
                 # jammed, and Newton got close but stalled (a contact at r = s flickers
                 # in and out of its active set): no bound, a smaller step from the base,
@@ -224,7 +228,10 @@ def target_pressure(
                     f" {len(ended_bases)} successive packings (the last at phi={base_phi:.10g},"
                     f" P={base_P:.6g}) below phi={unjammed_phi:.10g} unjams or does not minimise"
                     f" ({last})",
-                    unjammed,
+                    # Where no trial came back unjammed, FIRE's end state of one that did
+                    # not minimise (it crawled next to the branch's end, d=2, N=1024,
+                    # seed=1, k=-62) is where the re-jam starts: it is below the branch.
+                    unjammed if unjammed is not None else unminimised,
                 )
             phi = 0.5 * (unjammed_phi + base_phi)
         elif trial is None:
