@@ -10,25 +10,9 @@ from jamming.commands import add_config_hash
 from jamming.config import default
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "scaling",
-        help="fit B, C, gamma, h_f, delta z_c per (d, N) -> results/tables/summary.csv",
-        description="Fits with bootstrap errors over series; see jamming.scaling.",
-    )
-    p.add_argument("--rigidity", nargs="+", required=True, help="rigidity series files")
-    p.add_argument("--forcevolume", nargs="+", required=True, help="force-volume series files")
-    p.add_argument(
-        "--angoricity",
-        nargs="*",
-        default=[],
-        help="angoricity curves (the _fit.json beside each is read too)",
-    )
-    p.add_argument(
-        "--estimator",
-        default=default("angoricity.main_estimator"),
-        help="angoricity estimator whose fit is used (config angoricity.main_estimator)",
-    )
+def add_scaling_fit_options(p) -> None:
+    """The fit ranges and bootstrap of the scaling stage (config section ``scaling``), as
+    ``jamming scaling`` and the thinning commands that refit with it take them."""
     p.add_argument(
         "--min-pn2",
         type=float,
@@ -60,6 +44,28 @@ def register(subparsers) -> None:
         default=default("scaling.n_bootstrap"),
         help="bootstrap replicates over series (config scaling.n_bootstrap)",
     )
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "scaling",
+        help="fit B, C, gamma, h_f, delta z_c per (d, N) -> results/tables/summary.csv",
+        description="Fits with bootstrap errors over series; see jamming.scaling.",
+    )
+    p.add_argument("--rigidity", nargs="+", required=True, help="rigidity series files")
+    p.add_argument("--forcevolume", nargs="+", required=True, help="force-volume series files")
+    p.add_argument(
+        "--angoricity",
+        nargs="*",
+        default=[],
+        help="angoricity curves (the _fit.json beside each is read too)",
+    )
+    p.add_argument(
+        "--estimator",
+        default=default("angoricity.main_estimator"),
+        help="angoricity estimator whose fit is used (config angoricity.main_estimator)",
+    )
+    add_scaling_fit_options(p)
     p.add_argument(
         "--m",
         type=int,

@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 
 from jamming.commands import add_config_hash
+from jamming.commands.scaling import add_scaling_fit_options
 from jamming.config import default
 
 WORK_PRECISION_KIND = "thinning_work_precision"
@@ -45,22 +46,7 @@ def _fit_options(p) -> None:
             "--" + key.replace("_", "-"), dest=key, type=float, default=default(f"angoricity.{key}")
         )
     add_fit_options(p, "angoricity: {}")
-    p.add_argument("--min-pn2", type=float, default=default("scaling.B_min_PN2"))
-    p.add_argument(
-        "--B-max-P",
-        dest="max_P",
-        type=float,
-        default=default("scaling.B_max_P"),
-        help="B fit range: ladder steps with P <= this (config scaling.B_max_P)",
-    )
-    p.add_argument("--dz-min", type=int, default=default("scaling.fv_delta_z_min"))
-    p.add_argument("--dz-max", type=int, default=default("scaling.fv_delta_z_max"))
-    p.add_argument(
-        "--n-bootstrap",
-        type=int,
-        default=default("scaling.n_bootstrap"),
-        help="scaling bootstrap replicates over series (config scaling.n_bootstrap)",
-    )
+    add_scaling_fit_options(p)
 
 
 def register(subparsers) -> None:
