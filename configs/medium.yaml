@@ -36,6 +36,13 @@ forcevolume:
   exact_max_delta_z: 6
   n_runs: 3
   n_particles: 400
+angoricity:
+  # At m = 50 and 20 steps per decade the local pressures of neighbouring steps above
+  # P ~ 0.2 no longer overlap (their distributions narrow as 1 / sqrt(m) and with P):
+  # the first run of this scene stopped there in d = 3, N = 256 and d = 4, 5, N = 1024.
+  # The variance estimator bridges such a pair (recorded in the curve's step_method);
+  # elsewhere nothing changes. The other way is 40 steps per decade, at twice the cost.
+  bridge_gaps: true
 rigidity:
   # the SSS basis only where the force volume uses it
   sss_max_delta_z: 16
