@@ -180,6 +180,25 @@ def test_benchmark_block_shows_its_columns(tmp_path):
     assert docs_pages.render("benchmark:localpressure:paper", tmp_path)[0] is None
 
 
+def test_ladder_scale_block_keeps_one_row_per_series(tmp_path):
+    frame = pd.DataFrame(
+        dict(
+            series=["a.h5", "a.h5", "b.h5"],
+            d=[3, 3, 5],
+            N=[4096, 4096, 1024],
+            regime=["down 1e-2..1e-3", "full_series", "full_series"],
+            steps=[19, 151, 151],
+            cpu_s_total=[240.5, 2155.9, 1312.0],
+        )
+    )
+    record = io.provenance(None, 0, benchmark="ladder_scale")
+    io.write_csv(tmp_path / "benchmarks" / "ladder_scale.csv", frame, "benchmark", record)
+    body, _ = docs_pages.render("benchmark:ladder_scale", tmp_path)
+    rows = [line for line in body.splitlines() if line.startswith("| 3 ") or line.startswith("| 5 ")]
+    assert len(rows) == 2 and all("full_series" in row for row in rows)
+    assert "| 3 | 4096 | full_series | 151 | 2.16e+03 |" in body
+
+
 def test_indented_marker_is_not_a_block(tmp_path):
     write_summary(tmp_path)
     text = "example:\n\n    <!-- generated: summary -->\n    old\n    <!-- /generated -->\n"

@@ -40,53 +40,67 @@ AT_100_PER_DECADE = 5.0**LADDER_DENSITY_EXPONENT
 # process) over the units each job did (medians over the 4 seeds), minus JOB_SECONDS;
 # results/benchmarks/cost_jobs.csv. The others are benchmark tables.
 DEFAULT_RUN = "default scene run, results/benchmarks/cost_jobs.csv"
-LADDER_BENCH = "ladder benchmark at 100 steps per decade"
-MEDIUM_RUN = "medium scene run (partial, 063c0f5), results/benchmarks/cost_jobs.csv"
+LARGE_SERIES = "a whole ladder at 20 steps per decade"
+MEDIUM_RUN = "medium scene run, results/benchmarks/cost_jobs.csv"
 MEASURED: tuple[Measured, ...] = (
     # -- default scene run --
     Measured("angoricity", 2, 256, 0.002252, DEFAULT_RUN),  # 1 jobs
     Measured("angoricity", 3, 256, 0.001549, DEFAULT_RUN),  # 1 jobs
     Measured("angoricity", 4, 256, 0.001904, DEFAULT_RUN),  # 1 jobs
     Measured("angoricity", 5, 144, 0.002351, DEFAULT_RUN),  # 1 jobs
-    Measured("forcevolume", 2, 256, 0.0884, DEFAULT_RUN),  # 4 jobs
-    Measured("forcevolume", 3, 256, 0.0923, DEFAULT_RUN),  # 4 jobs
-    Measured("forcevolume", 4, 256, 0.1132, DEFAULT_RUN),  # 4 jobs
-    Measured("forcevolume", 5, 144, 0.08133, DEFAULT_RUN),  # 4 jobs
     Measured("localpressure", 2, 256, 0.002119, DEFAULT_RUN),  # 4 jobs
     Measured("localpressure", 3, 256, 0.004528, DEFAULT_RUN),  # 4 jobs
     Measured("localpressure", 4, 256, 0.004967, DEFAULT_RUN),  # 4 jobs
     Measured("localpressure", 5, 144, 0.005596, DEFAULT_RUN),  # 4 jobs
-    Measured("packings", 2, 256, 0.05502, DEFAULT_RUN),  # 4 jobs
-    Measured("packings", 3, 256, 0.1745, DEFAULT_RUN),  # 4 jobs
-    Measured("packings", 4, 256, 0.3697, DEFAULT_RUN),  # 4 jobs
-    Measured("packings", 5, 144, 0.2284, DEFAULT_RUN),  # 4 jobs
-    Measured("rigidity", 2, 256, 0.04371, DEFAULT_RUN),  # 4 jobs
-    Measured("rigidity", 3, 256, 0.07093, DEFAULT_RUN),  # 4 jobs
-    Measured("rigidity", 4, 256, 0.1532, DEFAULT_RUN),  # 4 jobs
-    Measured("rigidity", 5, 144, 0.1143, DEFAULT_RUN),  # 4 jobs
     Measured("figures", 0, 0, 1.845, DEFAULT_RUN),  # 6 jobs, median
     Measured("scaling", 0, 0, 0.0625, DEFAULT_RUN),  # 1 jobs, median
     Measured("work_precision", 0, 0, 10.16, DEFAULT_RUN),  # 2 jobs, median
     # -- end of the default scene run --
-    # The medium scene at commit 063c0f5 (the multifrontal Newton factor for N = 1024 in
-    # d >= 3), the N = 1024 jobs finished when the calibration was made (a partial run:
-    # its small systems repeat the default scene's series bit for bit and are left out),
-    # results/benchmarks/cost_jobs.csv. Medians over the jobs (one to three per system).
-    Measured("localpressure", 2, 1024, 0.002318, MEDIUM_RUN),  # 1 job
-    Measured("localpressure", 3, 1024, 0.005317, MEDIUM_RUN),  # 1 job
-    Measured("packings", 2, 1024, 0.1763, MEDIUM_RUN),  # 1 job
-    Measured("packings", 3, 1024, 1.279, MEDIUM_RUN),  # 3 jobs
-    Measured("packings", 4, 1024, 3.109, MEDIUM_RUN),  # 3 jobs
-    Measured("packings", 5, 1024, 8.9, MEDIUM_RUN),  # 1 job
-    Measured("rigidity", 3, 1024, 0.2762, MEDIUM_RUN),  # 1 job
-    Measured("rigidity", 4, 1024, 0.7785, MEDIUM_RUN),  # 2 jobs
-    # The ladder at the paper's 100 steps per decade: the d = 3, N = 4096 series of the
-    # ladder issue, the mean CPU seconds of its first 19 steps down from P = 1e-2 (from its
-    # step store), measured before the multifrontal Newton factor (an upper bound now).
-    # The d = 3 and d = 5, N = 1024 points of that benchmark are replaced by the medium run.
-    Measured(
-        "packings", 3, 4096, 36.3 * AT_100_PER_DECADE, LADDER_BENCH + ", d3 N4096 seed 0, 19 steps"
-    ),
+    # The medium scene run to the end (most jobs at commit 063c0f5, the multifrontal
+    # Newton factor for N = 1024 in d >= 3; two series and the stages after them at
+    # a121065), its N = 1024 jobs: its small systems repeat the default scene's settings
+    # and are left out. results/benchmarks/cost_jobs.csv, medians over the 4 seeds.
+    # Its N <= 256 jobs stand for the ladder, rigidity and force volume there too: the
+    # default run above predates changes to those stages (the rare-event schedule, the
+    # continuation) and ran on a more loaded machine, ~30 % more CPU per unit.
+    Measured("forcevolume", 2, 256, 0.03083, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 3, 256, 0.04702, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 4, 256, 0.05453, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 5, 144, 0.0405, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 2, 256, 0.03825, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 3, 256, 0.1116, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 4, 256, 0.2598, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 5, 144, 0.175, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 2, 256, 0.02934, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 3, 256, 0.05195, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 4, 256, 0.112, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 5, 144, 0.08745, MEDIUM_RUN),  # 4 jobs
+    Measured("angoricity", 2, 1024, 0.001672, MEDIUM_RUN),  # 1 job
+    Measured("angoricity", 3, 1024, 0.003146, MEDIUM_RUN),  # 1 job
+    Measured("angoricity", 4, 1024, 0.01662, MEDIUM_RUN),  # 1 job
+    Measured("angoricity", 5, 1024, 0.006358, MEDIUM_RUN),  # 1 job
+    Measured("forcevolume", 2, 1024, 0.03985, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 3, 1024, 0.05669, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 4, 1024, 0.07657, MEDIUM_RUN),  # 4 jobs
+    Measured("forcevolume", 5, 1024, 0.08522, MEDIUM_RUN),  # 4 jobs
+    Measured("localpressure", 2, 1024, 0.00225, MEDIUM_RUN),  # 4 jobs
+    Measured("localpressure", 3, 1024, 0.005236, MEDIUM_RUN),  # 4 jobs
+    Measured("localpressure", 4, 1024, 0.009721, MEDIUM_RUN),  # 4 jobs
+    Measured("localpressure", 5, 1024, 0.01602, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 2, 1024, 0.1787, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 3, 1024, 1.26, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 4, 1024, 2.991, MEDIUM_RUN),  # 4 jobs
+    Measured("packings", 5, 1024, 8.963, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 2, 1024, 0.09877, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 3, 1024, 0.2683, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 4, 1024, 0.7847, MEDIUM_RUN),  # 4 jobs
+    Measured("rigidity", 5, 1024, 1.933, MEDIUM_RUN),  # 4 jobs
+    # A whole d = 3, N = 4096 ladder at the medium scene's settings (seed 0, 20 per
+    # decade, 1e-8..0.316, 151 steps, commit 095579d): 2160 s CPU over
+    # its 148.4 units, as `jamming cluster-estimate --measured` counts them
+    # (results/benchmarks/ladder_scale.csv has its steps). It replaces 19 steps at 100
+    # per decade measured before the multifrontal factor, which put 118 s here.
+    Measured("packings", 3, 4096, 14.54, LARGE_SERIES + ", d3 N4096 seed 0, 151 steps"),
     # results/benchmarks/rigidity.csv: the multifrontal factor at d = 5, N = 4096 (a
     # Delta Z = 20 network): 13.2 s for the counting alone, 14.7 s with the SSS basis;
     # the basis is computed at <= 2 log10(41) x 100 ~ 160 of ~1000 steps, so 13.4 per step.

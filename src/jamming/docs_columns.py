@@ -195,6 +195,7 @@ BENCHMARK_COLUMNS: dict[str, list[str | tuple[str, ...]]] = {
     "ladder_scale": [
         "d",
         "N",
+        "n_per_decade",
         "regime",
         "P_high",
         "P_low",
@@ -207,6 +208,7 @@ BENCHMARK_COLUMNS: dict[str, list[str | tuple[str, ...]]] = {
         "fallback_fraction",
         "peak_mb",
         "cpu_s_total",
+        "wall_s",
         "status",
     ],
     "forcevolume_cost": [
@@ -307,4 +309,11 @@ BENCHMARK_COLUMNS: dict[str, list[str | tuple[str, ...]]] = {
         "attempts_at_cap",
         "basis",
     ],
+}
+
+#: Rows a benchmark block keeps, where its CSV has more than a page wants: (column,
+#: values). ``ladder_scale``: one row per series, the whole series (its per-decade rows
+#: are in the CSV).
+BENCHMARK_ROWS: dict[str, tuple[str, tuple]] = {
+    "ladder_scale": ("regime", ("full_series",)),
 }

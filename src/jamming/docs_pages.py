@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jamming import io
-from jamming.docs_columns import BENCHMARK_COLUMNS
+from jamming.docs_columns import BENCHMARK_COLUMNS, BENCHMARK_ROWS
 
 # A block's two markers each stand alone at the start of a line (an indented or quoted
 # marker, as in an example, is not a block).
@@ -243,6 +243,9 @@ def summary_block(source: Source) -> str:
 def benchmark_block(name: str, source: Source) -> str:
     """A benchmark CSV as a table of its main columns, numbers to 3 significant digits."""
     table = source.table
+    if name in BENCHMARK_ROWS and BENCHMARK_ROWS[name][0] in table.columns:
+        column, keep = BENCHMARK_ROWS[name]
+        table = table[table[column].isin(keep)]
     columns = []
     for want in BENCHMARK_COLUMNS.get(name, []):
         options = want if isinstance(want, tuple) else (want,)
