@@ -194,7 +194,9 @@ def test_ladder_scale_block_keeps_one_row_per_series(tmp_path):
     record = io.provenance(None, 0, benchmark="ladder_scale")
     io.write_csv(tmp_path / "benchmarks" / "ladder_scale.csv", frame, "benchmark", record)
     body, _ = docs_pages.render("benchmark:ladder_scale", tmp_path)
-    rows = [line for line in body.splitlines() if line.startswith("| 3 ") or line.startswith("| 5 ")]
+    rows = [
+        line for line in body.splitlines() if line.startswith("| 3 ") or line.startswith("| 5 ")
+    ]
     assert len(rows) == 2 and all("full_series" in row for row in rows)
     assert "| 3 | 4096 | full_series | 151 | 2.16e+03 |" in body
 
