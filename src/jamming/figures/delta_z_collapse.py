@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from jamming.figures import style
+from jamming.scaling.fits import in_B_fit_range
 
 
 def plot_collapse(
@@ -29,8 +30,7 @@ def plot_collapse(
     for (d, N), rows in ladders.groupby(["d", "N"]):
         x = np.sqrt(rows["P"].to_numpy())
         y = rows["delta_z"].to_numpy() / N
-        P = rows["P"].to_numpy()
-        inside = (P * N**2 >= min_pn2) & (P <= max_P)
+        inside = in_B_fit_range(rows["P"].to_numpy(), N, min_pn2, max_P)
         c, m = style.color(d), style.marker(N)
         ax.scatter(x[inside], y[inside], s=5, marker=m, color=c, lw=0, alpha=0.8, zorder=2)
         ax.scatter(

@@ -32,6 +32,7 @@ __all__ = [
     "fit_entropy_h_f",
     "fit_force_volume",
     "h_f_from_pc",
+    "in_B_fit_range",
     "median_log_vf",
 ]
 
@@ -45,6 +46,12 @@ class LinearFit:
     n_points: int
     rms_residual: float
     x_range: tuple[float, float]
+
+
+def in_B_fit_range(P, N, min_pn2: float, max_P: float = math.inf) -> np.ndarray:
+    """The ladder steps :func:`fit_B` uses: P N^2 >= min_pn2 and P <= max_P (a mask)."""
+    P = np.asarray(P, dtype=float)
+    return (P * np.asarray(N, dtype=float) ** 2 >= min_pn2) & (P <= max_P)
 
 
 def fit_B(
@@ -71,7 +78,7 @@ def fit_B(
     max_P = float(max_P)
     if not max_P > 0:  # also refuses NaN
         raise ValueError(f"max_P (scaling.B_max_P) must be positive, got {max_P}")
-    keep = (P * N**2 >= min_pn2) & (P <= max_P)
+    keep = in_B_fit_range(P, N, min_pn2, max_P)
     if np.count_nonzero(keep) < 2:
         available = (
             f"the ladder has P in [{float(P.min()):.3g}, {float(P.max()):.3g}] and P N^2 up to"
