@@ -136,8 +136,10 @@ def test_multifrontal_newton_factor_agrees_with_superlu(monkeypatch, d, phi):
             lo = np.zeros_like(hi) if lo is None else lo
             pairs = build_pairs(hi, diam, box, 0.05 * diam.min())
             state = newton.network_state(hi, lo, diam, box, pairs)
-            spring = 1e-6 if name == "start" else None
-            factors[threshold, name] = newton.Factor(hi, diam, box, state, spring)
+            with monkeypatch.context() as m:
+                if name == "start":
+                    m.setattr(newton, "RATTLER_SPRING", 1e-6)
+                factors[threshold, name] = newton.Factor(hi, diam, box, state)
     lu, mf = factors[10**9, "minimum"], factors[0, "minimum"]
     assert (lu.method, mf.method) == ("superlu", "multifrontal")
     assert lu.negative == mf.negative == 0

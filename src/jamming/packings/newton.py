@@ -170,11 +170,8 @@ def network_dofs(state: NetworkState) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return (particles[:, None] * d + np.arange(d)[None, :]).ravel(), particles, stable
 
 
-def network_hessian(hi, diameters, box_length, state: NetworkState, spring: float | None = None):
-    """The Newton matrix of ``state``'s network on :func:`network_dofs` (CSC), and dofs.
-
-    ``spring``: the sideways spring on rattler dofs relative to a contact's stiffness
-    (default :data:`RATTLER_SPRING`)."""
+def network_hessian(hi, diameters, box_length, state: NetworkState):
+    """The Newton matrix of ``state``'s network on :func:`network_dofs` (CSC), and dofs."""
     n, d = hi.shape
     dofs, particles, stable = network_dofs(state)
     # Pairs that involve a rattler get only their positive part k n n^T (Gauss-Newton):
@@ -191,7 +188,7 @@ def network_hessian(hi, diameters, box_length, state: NetworkState, spring: floa
     # A rattler touching one particle has no stiffness sideways: a small spring there.
     rattler = np.repeat(~stable[particles], d)
     if rattler.any():
-        mu = (RATTLER_SPRING if spring is None else spring) * 2.0 / float(diameters.max()) ** 2
+        mu = RATTLER_SPRING * 2.0 / float(diameters.max()) ** 2
         a = (a + sp.diags(np.where(rattler, mu, 0.0))).tocsc()
     return a, dofs
 
@@ -208,8 +205,8 @@ class Factor:
     mode: a saddle costs no more than a minimum); elsewhere SuperLU's symmetric LU.
     Either way the inertia comes from the pivots (Sylvester)."""
 
-    def __init__(self, hi, diameters, box_length, state: NetworkState, spring=None):
-        a, self.dofs = network_hessian(hi, diameters, box_length, state, spring)
+    def __init__(self, hi, diameters, box_length, state: NetworkState):
+        a, self.dofs = network_hessian(hi, diameters, box_length, state)
         self.key = state.pairs.tobytes()
         self.negative = None
         d = hi.shape[1]
