@@ -44,6 +44,7 @@ from jamming.io import StepStore, provenance
 from jamming.packings.contacts import count_contacts
 from jamming.packings.continuation import continue_step
 from jamming.packings.minimize import MinimizationError, minimize
+from jamming.packings.saddle import leave_saddles
 from jamming.packings.secant import (
     BranchEndError,
     ConvergenceError,
@@ -119,6 +120,8 @@ def _make_step(settings, k, P_target, box_length, found, clock, previous=None) -
         "phi_unjammed": float(found.get("phi_unjammed", np.nan)),
         "contacts_opened": opened,
         "contacts_closed": closed,
+        "saddle_escapes": int(found.get("saddle_escapes", 0)),
+        "negative_modes": int(found.get("negative_modes", -1)),
         "positions": r.positions,
         "positions_lo": r.positions_lo,
         "diameters": trial.diameters,
@@ -246,6 +249,8 @@ def next_step(
                 )
             else:
                 found = rejam(settings, previous, P_target, start)
+            if settings.protocol == "continuation":
+                found = leave_saddles(settings, found, P_target, previous["box_length"])
             break
         except BranchEndError as exc:
             if exc.unjammed is None or rejams >= MAX_REJAMS:
@@ -311,6 +316,7 @@ def run_ladder(
                 f" fire={step['fire_iterations']} newton={step['newton_iterations']}"
                 f" lu={step['factorizations']} adjust={step['adjustments']}"
                 f" fallback={step['fire_fallback']} rejams={step['rejams']}"
+                f" saddles={step['saddle_escapes']}"
                 f" {step['cpu_seconds']:.2f}s"
             )
             if stop_after is not None and new >= stop_after:

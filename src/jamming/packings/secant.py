@@ -113,7 +113,12 @@ def options_of(settings) -> MinimizeOptions:
 
 
 def target_pressure(
-    settings, start: dict, P_target: float, slope: float, preconditioner=None
+    settings,
+    start: dict,
+    P_target: float,
+    slope: float,
+    preconditioner=None,
+    relax_options: MinimizeOptions | None = None,
 ) -> dict:
     """Secant in phi from the packing ``start`` to |P/P_target - 1| <= P_tolerance.
 
@@ -130,7 +135,9 @@ def target_pressure(
     start is made, and if it unjams too it becomes the bound for that start.
 
     ``preconditioner`` (a Newton factorisation of a nearby packing) is handed to every
-    minimisation. A trial whose minimisation does not converge is never kept; it bounds phi like an
+    minimisation. ``relax_options``: the options of every trial, which then relaxes
+    from the start with no margin network (the way off a saddle,
+    :mod:`jamming.packings.saddle`: Newton from the start could converge back onto it). A trial whose minimisation does not converge is never kept; it bounds phi like an
     unjammed one (or, above the start, halves the step). When decompressions of
     ``BRANCH_END_BASES`` successive jammed packings with P > P_target all unjam (or fail
     to minimise), the branch ends above the target: :class:`BranchEndError` (d=2, N=128,
@@ -138,7 +145,7 @@ def target_pressure(
     2.51e-5; below it the packing unjams completely).
     """
     d, L = settings.d, start["box_length"]
-    options = options_of(settings)
+    options = options_of(settings) if relax_options is None else relax_options
     base_pos, base_lo = start["positions"], start["positions_lo"]
     phi0, D0 = start["phi"], start["diameters"]
     base_D = D0
@@ -163,7 +170,7 @@ def target_pressure(
                 L,
                 options,
                 positions_lo=base_lo,
-                previous_diameters=base_D,
+                previous_diameters=base_D if relax_options is None else None,
                 preconditioner=preconditioner,
             )
         except MinimizationError as exc:

@@ -71,7 +71,11 @@ SCALAR_FIELDS = (
     ("phi_unjammed", np.float64),
     ("contacts_opened", np.int64),
     ("contacts_closed", np.int64),
+    ("saddle_escapes", np.int64),
+    ("negative_modes", np.int64),
 )
+# fields a step saved before they were recorded (a resumed store) is written with
+UNRECORDED = {"saddle_escapes": -1, "negative_modes": -1}
 # one row per event on the way down, at step k (from step k + 1, the one above it)
 EVENT_FIELDS = (
     ("k", np.int64),
@@ -166,6 +170,7 @@ def write_series(settings, out: str | Path, steps: list[dict], record, low: dict
     """Write the series file atomically; ``settings`` is a LadderSettings, ``low`` the
     low end the ladder reached (``low_end``, ``reason``, ``P_low``, ``k_isostatic``)."""
     out = Path(out)
+    steps = [{**UNRECORDED, **step} for step in steps]
     table = np.zeros(len(steps), dtype=list(SCALAR_FIELDS))
     by_k = {step["k"]: step for step in steps}
     k_iso = low.get("k_isostatic")
