@@ -46,9 +46,15 @@ forcevolume:
   n_runs: 4
   n_particles: 250
 rigidity:
-  # The SSS basis only where the force volume uses it (max_delta_z above); the Delta Z
-  # counting runs at every step.
+  # The SSS basis only where the force volume uses it: Delta Z <= its max_delta_z, and
+  # only the 2 steps per Delta Z it picks (sss_max_per_delta_z = forcevolume's
+  # max_per_delta_z; the validation refuses any other value but 0). The Delta Z counting
+  # runs at every step; rank(R) there only validates it (N_contact - rank(R) = Delta Z + 1),
+  # so it runs at the basis steps and one step in ten, which keeps that check at every
+  # part of the ladder (10 per decade) at a tenth of its cost (docs/stages/rigidity.md).
   sss_max_delta_z: 40
+  sss_max_per_delta_z: 2
+  rank_every: 10
 angoricity:
   fit_P_max: 1.0e-1
   n_bootstrap: 1000

@@ -73,6 +73,37 @@ def test_force_volume_steps_follow_the_cap_per_delta_z():
     assert small["rare_event"] == pytest.approx(100 * 2 * math.log10(9 / 7))
 
 
+def test_rigidity_units_are_the_full_steps_and_a_fraction_for_the_counting():
+    """Defaults (no cap, rank_every 1): every ladder step is one full unit, as before
+    issue 15; a cap and rank_every = 10 (the paper scene) leave the basis at the capped
+    steps, the rank at one step in ten, and COUNTING_FRACTION of a unit elsewhere."""
+    default = {k: v for k, v in PAPER.items() if k != "rigidity"}
+    for d, n in [(2, 256), (3, 1024), (5, 4096)]:
+        packing = cluster.system_packing(PAPER, d, n)
+        steps = cluster.ladder_steps(d, n, packing)
+        assert cluster.units("rigidity", d, n, default) == steps
+        both = {**default, "rigidity": {"sss_max_per_delta_z": 0, "rank_every": 1}}
+        assert cluster.units("rigidity", d, n, both) == steps
+        assert cluster.rigidity_steps(d, n, default)["counting"] == 0
+        paper = cluster.rigidity_steps(d, n, PAPER)
+        # 2 of each Delta Z = 1 .. 40 (> 2 steps each at 100 per decade) and 2 at Delta Z = 0
+        assert paper["basis"] == 2 * 40 + 2
+        assert paper["full"] == pytest.approx(82 + (steps - 82) / 10)
+        assert cluster.units("rigidity", d, n, PAPER) == pytest.approx(
+            paper["full"] + cluster.COUNTING_FRACTION * paper["counting"]
+        )
+        assert cluster.units("rigidity", d, n, PAPER) < steps / 3
+        # rank_every alone saves the factorisations; a cap alone keeps a full analysis at
+        # every step (a unit is a full step, with or without F) and adds the counting pass
+        alone = cluster.units("rigidity", d, n, {**default, "rigidity": {"rank_every": 10}})
+        assert alone < steps
+        cap = cluster.units("rigidity", d, n, {**default, "rigidity": {"sss_max_per_delta_z": 2}})
+        assert cap == pytest.approx(steps * (1 + cluster.COUNTING_FRACTION))
+    assert 0 < cluster.COUNTING_FRACTION < 0.1
+    est = cluster.scene_estimate(PAPER)
+    assert sum(row["core_hours"] for row in est.values()) <= 500
+
+
 def test_seconds_per_unit_go_through_the_measured_points():
     assert cluster.MEASURED, "the model has no measured points"
     for point in cluster.MEASURED:

@@ -112,6 +112,23 @@ BAD = [
         "figures.main_system",
     ),
     ("tolerance too loose", _with(packing__P_tolerance=0.5), "packing.P_tolerance"),
+    (
+        "basis limit below the force volume's",
+        _with(rigidity__sss_max_delta_z=10),
+        "forcevolume.max_delta_z=40, got 10",
+    ),
+    (
+        "basis cap other than the force volume's",
+        _with(rigidity__sss_max_per_delta_z=1),
+        "'rigidity.sss_max_per_delta_z'",
+    ),
+    (
+        "basis cap without a force-volume cap",
+        _with(rigidity__sss_max_per_delta_z=2, forcevolume__max_per_delta_z=0),
+        "expected 0, got 2",
+    ),
+    ("negative basis cap", _with(rigidity__sss_max_per_delta_z=-1), "rigidity.sss_max_per_delta_z"),
+    ("rank_every zero", _with(rigidity__rank_every=0), "rigidity.rank_every"),
 ]
 
 

@@ -284,6 +284,8 @@ def test_command_default_comes_from_the_schema():
     command.register(parser.add_subparsers())
     args = parser.parse_args(["rigidity", "in.h5", "out.h5"])
     assert args.sss_max_delta_z == default("rigidity.sss_max_delta_z")
+    assert args.sss_max_per_delta_z == default("rigidity.sss_max_per_delta_z") == 0
+    assert args.rank_every == default("rigidity.rank_every") == 1
     assert args.method == "auto" and not args.no_resume
 
 

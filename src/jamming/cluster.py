@@ -68,7 +68,7 @@ DEFAULT_MAX_RUNTIME_MIN = 1440
 #: The stages, their unit of work, and where a job's units come from.
 UNITS = {
     "packings": "jammed ladder step (Delta Z > 0; one below the isostatic point: isostatic_ratio(d) of one)",
-    "rigidity": "ladder step (counting at every step, the SSS basis where Delta Z <= sss_max_delta_z)",
+    "rigidity": "full ladder step (rank and singular values; the SSS basis at the basis steps), a counting-only one COUNTING_FRACTION of one",
     "forcevolume": "rare-event step, per Delta Z and per 1200 population points (n_runs x n_particles)",
     "localpressure": "ladder step, per 1000 clusters of m = 20 (x (m + 1) / 21)",
     "angoricity": "ladder step x series, per 200 bootstrap replicates",
@@ -76,6 +76,19 @@ UNITS = {
     "figures": "figure job",
     "work_precision": "job (the quick work-precision chart of one estimator)",
 }
+
+
+#: CPU time of a counting-only rigidity step (``analyze(..., rank=False)``: contacts, f*, R,
+#: the force checks) over a full one without the basis (the factor of K and the block
+#: subspace iteration). benchmarks/bench_rigidity_counting.py, results/benchmarks/
+#: rigidity_counting.csv, 2026-12-15, median of 3 runs (5 at d = 2, 4 and N = 256) on
+#: ladder steps at Delta Z ~ 20, 200, 2000: mean counting / mean full over the steps
+#: 0.030 at d = 2, 3 (N = 1024; 0.026 at d = 3, N = 256), 0.016 at d = 3, N = 4096, 0.012
+#: at d = 4, N = 1024, 0.010 at d = 5, N = 1024 and 0.0025 at d = 5, N = 4096 (a pruned
+#: Delta Z = 20 network and a Delta Z = 9423 step). The counting is ~N, the factor of K
+#: grows faster with N and d; the largest measured ratio is kept, an upper bound where
+#: the cost lies.
+COUNTING_FRACTION = 0.03
 
 
 def isostatic_ratio(d: int) -> float:
@@ -207,6 +220,44 @@ def forcevolume_steps(d: int, N: int, config: Mapping[str, Any]) -> dict[str, fl
     return out
 
 
+def rigidity_steps(d: int, N: int, config: Mapping[str, Any]) -> dict[str, float]:
+    """Expected steps of one rigidity series by what they get (``jamming.rigidity.series``).
+
+    'basis': the steps with the SSS basis (rank and singular values too): with a cap
+    ``sss_max_per_delta_z`` = c > 0 at most c steps of each Delta Z = 1 .. sss_max_delta_z
+    (as :func:`forcevolume_steps` counts them) and c of the Delta Z = 0 steps, without one
+    every step with Delta Z <= sss_max_delta_z (:func:`small_delta_z_steps` and
+    :func:`isostatic_steps`). 'full': those and every ``rank_every``-th other step (rank
+    without the basis). 'counting': the calls of the counting alone: the counting-only
+    steps, and the stage's first pass (every step with a cap; without one every step
+    that is not a rank step) and its recount of the steps in range the choice left out.
+    With the defaults (no cap, rank_every 1) 'full' is every ladder step, 'counting' 0.
+    """
+    rig = config.get("rigidity", {})
+    packing = system_packing(config, d, N)
+    sss_max = int(_key(rig, "sss_max_delta_z", "rigidity.sss_max_delta_z"))
+    cap = int(_key(rig, "sss_max_per_delta_z", "rigidity.sss_max_per_delta_z"))
+    every = int(_key(rig, "rank_every", "rigidity.rank_every"))
+    total = float(ladder_steps(d, N, packing))
+    iso = float(isostatic_steps(d, N, packing))
+    in_range = min(total, small_delta_z_steps(d, N, packing, sss_max) + iso)
+    if cap > 0:
+        per_delta_z = sum(
+            min(cap, steps_per_delta_z(z, d, N, packing)) for z in range(1, sss_max + 1)
+        )
+        basis = min(in_range, min(cap, iso + 1.0) + per_delta_z)
+        counting = total + (in_range - basis) * (1.0 - 1.0 / every)
+    else:
+        basis = in_range
+        counting = total * (1.0 - 1.0 / every)
+    return {
+        "total": total,
+        "basis": basis,
+        "full": basis + (total - basis) / every,
+        "counting": counting,
+    }
+
+
 def units(stage: str, d: int, N: int, config: Mapping[str, Any], n_series: int = 1) -> float:
     """Units of work (:data:`UNITS`) of one ``stage`` job of (d, N)."""
     _stage(stage)
@@ -218,7 +269,8 @@ def units(stage: str, d: int, N: int, config: Mapping[str, Any], n_series: int =
         jammed = ladder_steps(d, N, packing) - iso
         return density * (jammed + isostatic_ratio(d) * iso)
     if stage == "rigidity":
-        return float(ladder_steps(d, N, packing))
+        steps = rigidity_steps(d, N, config)
+        return steps["full"] + COUNTING_FRACTION * steps["counting"]
     if stage == "forcevolume":
         return forcevolume_steps(d, N, config)["rare_event_units"]
     lp = config.get("localpressure", {})

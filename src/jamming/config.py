@@ -245,6 +245,28 @@ def check_scene(config: Mapping[str, Any]) -> None:
             "config key 'rigidity.sss_max_delta_z': the force volume needs the SSS basis up to"
             f" forcevolume.max_delta_z={fv['max_delta_z']}, got {config['rigidity']['sss_max_delta_z']}"
         )
+    # Per Delta Z, select_steps' choice depends on the cap and those steps alone: rigidity
+    # holds a basis at every step the force volume picks when its cap is 0 or the same.
+    rigidity_cap = config["rigidity"]["sss_max_per_delta_z"]
+    fv_cap = fv["max_per_delta_z"] or 0  # null = no cap, as 0
+    if rigidity_cap not in (0, fv_cap):
+        if fv_cap == 0:
+            picks = (
+                f"every step with Delta Z <= {fv['max_delta_z']}"
+                f" (forcevolume.max_per_delta_z={fv['max_per_delta_z']}: no cap)"
+            )
+            expected, where = "0", "only at some of them"
+        else:
+            picks = (
+                f"forcevolume.max_per_delta_z={fv_cap} steps of each Delta Z, chosen by that cap"
+            )
+            expected = f"0 (every step) or {fv_cap} (the same steps)"
+            where = "at other steps"
+        raise ConfigError(
+            "config key 'rigidity.sss_max_per_delta_z': the force volume needs the SSS basis"
+            f" at {picks}, and a cap of {rigidity_cap} stores it {where}; expected"
+            f" {expected}, got {rigidity_cap}"
+        )
     main = config["figures"].get("main_system")
     if main is not None and (main["d"], main["N"]) not in seen:
         raise ConfigError(

@@ -153,6 +153,26 @@ properties:
         minimum: 0
         default: 40
         description: Store the SSS basis F only for steps with Delta Z up to this.
+      sss_max_per_delta_z:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >-
+          The SSS basis only at the steps the force volume can use: at most this many
+          steps of each Delta Z <= sss_max_delta_z, chosen as the force volume stage
+          chooses them (jamming.forcevolume.series.select_steps), so it must be 0 or
+          forcevolume.max_per_delta_z. 0 = every step with Delta Z <= sss_max_delta_z
+          (the basis is most of a step's cost at small Delta Z; docs/stages/rigidity.md).
+      rank_every:
+        type: integer
+        minimum: 1
+        default: 1
+        description: >-
+          rank(R) and the smallest singular values (the factorisation of K) at every step
+          that gets the basis and at every step with k % rank_every == 0; the other steps
+          get the Delta Z counting and the force checks alone (method "counting", rank -1).
+          The rank only validates the counting, which a sample of the ladder does
+          (docs/stages/rigidity.md); 1 = at every step.
       factorization:
         type: string
         enum: [multifrontal, superlu]

@@ -182,6 +182,37 @@ def _ladder(path: Path):
     return table, int((dz > 0).sum()), int((dz <= 0).sum())
 
 
+def _rigidity_units(path: Path, n_steps: int) -> float:
+    """Units of a rigidity job (jamming.cluster.rigidity_steps) from its file: the full
+    steps plus COUNTING_FRACTION x the counting calls its settings made. A file without
+    the table or the settings (written before rank_every existed) did one full analysis
+    per ladder step."""
+    import h5py
+    import numpy as np
+
+    from jamming import cluster
+
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = dict(f.attrs)
+            table = f["table"][()]
+    except (OSError, KeyError):
+        return float(n_steps)
+    if "rank_every" not in attrs or "method" not in (table.dtype.names or ()):
+        return float(len(table))
+    every = int(attrs["rank_every"])
+    cap = int(attrs.get("sss_max_per_delta_z", 0))
+    counting = np.array([m.decode() if isinstance(m, bytes) else str(m) for m in table["method"]])
+    counting = counting == "counting"
+    dz, k = np.asarray(table["delta_z"]), np.asarray(table["k"])
+    in_range = (dz >= 0) & (dz <= int(attrs["sss_max_delta_z"]))
+    if cap > 0:  # the first pass counted every step, the second the unchosen ones in range
+        calls = len(table) + int((in_range & counting).sum())
+    else:  # rank steps went straight to the full analysis
+        calls = int((k % every != 0).sum())
+    return float((~counting).sum()) + cluster.COUNTING_FRACTION * calls
+
+
 def _work(stage, d, N, seed, root: Path, config) -> float | None:
     """Units of work (jamming.cluster.UNITS) one job of the run did, from its outputs."""
     import pandas as pd
@@ -215,7 +246,7 @@ def _work(stage, d, N, seed, root: Path, config) -> float | None:
         density = (config["packing"]["n_per_decade"] / 20.0) ** (-cluster.LADDER_DENSITY_EXPONENT)
         return density * (jammed + cluster.isostatic_ratio(d) * iso)
     if stage == "rigidity":
-        return float(len(table))
+        return _rigidity_units(root / f"results/rigidity/d{d}/N{N}/seed{seed}.h5", len(table))
     if stage == "localpressure":
         lp = config["localpressure"]
         return len(table) * lp["n_clusters"] / 1000.0 * (lp["m"] + 1) / 21.0

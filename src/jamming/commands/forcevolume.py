@@ -123,6 +123,17 @@ def run(args) -> int:
         exact_time_budget=args.exact_time_budget,
         seed=seed,
     )
+    # The rigidity stage stores the basis at the steps its own cap picks (all in range for 0).
+    rigidity_cap = int(series.attrs.get("sss_max_per_delta_z", 0))
+    if rigidity_cap not in (0, settings.max_per_delta_z):
+        raise ValueError(
+            f"{args.rigidity} holds the SSS basis at the at most {rigidity_cap} steps per"
+            f" Delta Z that --max-per-delta-z {rigidity_cap} picks (its"
+            f" sss_max_per_delta_z); --max-per-delta-z {settings.max_per_delta_z} would pick"
+            f" steps without one. Use --max-per-delta-z {rigidity_cap}, or rerun the rigidity"
+            " stage with --sss-max-per-delta-z 0"
+            + (f" or {settings.max_per_delta_z}" if settings.max_per_delta_z else "")
+        )
     source = source_identity(args.rigidity)
     record = provenance(args.config_hash, seed, source=str(args.rigidity), **source)
     result = forcevolume_series(

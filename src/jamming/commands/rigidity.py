@@ -20,8 +20,10 @@ def register(subparsers) -> None:
         help="rigidity matrix, Delta Z counting and SSS basis of each ladder step",
         description=(
             "For every ladder step of a packings series: contacts among stable particles, the"
-            " rigidity matrix R, the check N_contact - rank(R) = Delta Z + 1, and an orthonormal"
-            " basis of the states of self stress where Delta Z <= --sss-max-delta-z."
+            " rigidity matrix R and the Delta Z counting; an orthonormal basis of the states of"
+            " self stress where Delta Z <= --sss-max-delta-z (at most --sss-max-per-delta-z"
+            " steps of each Delta Z); the check N_contact - rank(R) = Delta Z + 1 there and at"
+            " every step with k % --rank-every == 0."
         ),
     )
     p.add_argument("packings", type=Path, help="input packings series HDF5 (results/packings/...)")
@@ -32,6 +34,22 @@ def register(subparsers) -> None:
         default=default("rigidity.sss_max_delta_z"),
         help="store the SSS basis only for steps with Delta Z up to this"
         " (default %(default)s: config key rigidity.sss_max_delta_z)",
+    )
+    p.add_argument(
+        "--sss-max-per-delta-z",
+        type=int,
+        default=default("rigidity.sss_max_per_delta_z"),
+        help="the SSS basis at most at this many steps of each Delta Z, the ones the force"
+        " volume stage picks with the same cap (0 = every step up to --sss-max-delta-z;"
+        " default %(default)s: config key rigidity.sss_max_per_delta_z)",
+    )
+    p.add_argument(
+        "--rank-every",
+        type=int,
+        default=default("rigidity.rank_every"),
+        help="rank(R) and the singular values at the basis steps and at every step with"
+        " k %% RANK_EVERY == 0, the Delta Z counting alone elsewhere (1 = every step;"
+        " default %(default)s: config key rigidity.rank_every)",
     )
     p.add_argument(
         "--method",
@@ -64,6 +82,14 @@ def run(args) -> int:
 
     if args.sss_max_delta_z < 0:
         raise ValueError(f"--sss-max-delta-z must be >= 0, got {args.sss_max_delta_z}")
+    if args.sss_max_per_delta_z < 0:
+        raise ValueError(
+            f"--sss-max-per-delta-z must be >= 0 (0 = no cap), got {args.sss_max_per_delta_z}"
+        )
+    if args.rank_every < 1:
+        raise ValueError(
+            f"--rank-every must be >= 1 (1 = the rank at every step), got {args.rank_every}"
+        )
     if not args.packings.exists():
         raise ValueError(f"{args.packings}: no such packings series file")
     from jamming.packings.series import load_series
@@ -74,6 +100,8 @@ def run(args) -> int:
         args.seed,
         source=str(args.packings),
         sss_max_delta_z=int(args.sss_max_delta_z),
+        sss_max_per_delta_z=int(args.sss_max_per_delta_z),
+        rank_every=int(args.rank_every),
         method=args.method,
         factorization=args.factorization,
     )
@@ -86,6 +114,8 @@ def run(args) -> int:
         resume=not args.no_resume,
         log=lambda line: print(line, flush=True),
         factorization=args.factorization,
+        sss_max_per_delta_z=args.sss_max_per_delta_z,
+        rank_every=args.rank_every,
     )
     print(f"wrote {args.output}")
     return 0

@@ -4,7 +4,9 @@
 (``jamming.rigidity.matrix``), take its rank, smallest singular values and the basis F
 of ker(R^T) from one route of ``jamming.rigidity.kernel``, and check the counting
 N_contact - rank(R) = Delta Z + 1 with rank(R) = d (N_stable - 1) (docs/science.md
-section 3).
+section 3). With ``rank=False`` they stop before the kernel route: the Delta Z counting
+and the checks of f* alone (``method`` "counting", ``rank`` -1, no singular values, no
+F), a small fraction of the cost of a factorisation of K (docs/stages/rigidity.md).
 
 Every result carries its checks: |R^T F|, |F^T F - I|, |R^T f*|/|f*| and
 |f* - F F^T f*|/|f*| for the physical contact forces f*, and min f*. A packing whose
@@ -57,12 +59,14 @@ class RigidityResult:
     normals: np.ndarray  # (n_c, d) unit vectors i -> j
     forces: np.ndarray  # (n_c,) physical contact forces f* = (2/s)(1 - r/s), > 0
     rigidity_matrix: sp.csr_matrix  # (n_c, d n_stable), stable particles in index order
-    rank: int  # numerical rank of R
+    rank: int  # numerical rank of R; -1 where it was not computed (counting only)
     singular_values: np.ndarray  # smallest nonzero singular values of R, ascending
-    sigma_max: float  # largest singular value of R (dense) or an upper bound (sparse)
+    sigma_max: (
+        float  # largest singular value of R (dense) or an upper bound (sparse); nan: counting only
+    )
     sigma_zero_max: float  # largest "zero" singular value, ||R^T F||_2 (nan without F)
     sss: np.ndarray | None  # (n_c, Delta Z + 1) orthonormal basis of ker(R^T), or None
-    method: str  # "dense" or "sparse"
+    method: str  # "dense", "sparse", or "counting" (no rank: ``rank=False``)
     factorization: str = ""  # the sparse route's factor of K ("multifrontal", "superlu")
     checks: dict[str, float] = field(default_factory=dict)
     flag: str = ""  # "" when the counting and every check hold, else the reasons
@@ -82,9 +86,14 @@ class RigidityResult:
         return 2.0 * self.delta_z / self.n_particles
 
     @property
+    def has_rank(self) -> bool:
+        """Whether rank(R) was computed (False for a counting-only result)."""
+        return self.rank >= 0
+
+    @property
     def n_sss(self) -> int:
-        """dim ker(R^T) = N_contact - rank(R)."""
-        return self.n_contacts - self.rank
+        """dim ker(R^T) = N_contact - rank(R); -1 where the rank was not computed."""
+        return self.n_contacts - self.rank if self.has_rank else -1
 
     @property
     def sigma_min(self) -> float:
@@ -149,14 +158,17 @@ def analyze(
     tolerances: Tolerances | None = None,
     seed: int = 0,
     factorization: str = DEFAULT_FACTORIZATION,
+    rank: bool = True,
 ) -> RigidityResult:
     """Rigidity of one packing: contacts among stable particles, R, counting, SSS basis.
 
     ``positions`` may be longdouble (the ladder's ``packing_extended``): contacts and
     rattlers come from their float64 rounding, f* and the normals from the full precision.
 
-    ``basis=False`` skips F (cheap counting only), and so does a Delta Z above
-    ``max_basis_delta_z`` (the scene's ``rigidity.sss_max_delta_z``). ``method`` is "auto"
+    ``basis=False`` skips F (rank and singular values only), and so does a Delta Z above
+    ``max_basis_delta_z`` (the scene's ``rigidity.sss_max_delta_z``). ``rank=False`` skips
+    the kernel route altogether (no rank, singular values or F, whatever ``basis`` says):
+    the counting alone, see :func:`analyze_network`. ``method`` is "auto"
     (dense SVD up to DENSE_MAX_COLUMNS columns of R, else sparse), "dense" or "sparse".
     ``seed`` fixes the random block of the sparse route, so a rerun gives the same F bitwise.
     ``factorization`` picks the sparse route's factor of K (``kernel.FACTORIZATIONS``); the
@@ -178,6 +190,7 @@ def analyze(
         factorization=factorization,
         coords=coords,
         box_length=float(box_length),
+        rank=rank,
     )
 
 
@@ -195,6 +208,7 @@ def analyze_network(
     factorization: str = DEFAULT_FACTORIZATION,
     coords=None,
     box_length: float | None = None,
+    rank: bool = True,
 ) -> RigidityResult:
     """Rigidity of a contact network given by its pairs (among ``stable`` particles) and normals.
 
@@ -205,6 +219,13 @@ def analyze_network(
     Delta Z + 1 columns of the contract exactly when ``counting_ok``. The sparse route gives
     no basis for a floppy network. ``coords`` (positions of the stable particles, in index
     order) with ``box_length`` only steer the multifrontal factor's ordering.
+
+    ``rank=False`` is the counting alone: n_stable, n_contacts, Delta Z and the checks of
+    f* (balance, positivity) exactly as the full analysis gives them, but no kernel route:
+    ``method`` "counting", ``rank`` -1 (``n_sss`` -1), no singular values (``sigma_min``
+    nan), ``sigma_max`` and ``sigma_zero_max`` nan, ``sss`` None, and so ``counting_ok``
+    False. Its ``flag`` holds what it can judge (Delta Z < 0, the f* checks), never the
+    missing rank.
     """
     if factorization not in FACTORIZATIONS:
         raise ValueError(
@@ -228,7 +249,10 @@ def analyze_network(
         raise ValueError(f"forces must have shape ({n_c},), got {forces.shape}")
     tol = tolerances or Tolerances()
     R = rigidity_matrix(pairs, normals, stable)
-    chosen = choose_method(method, R.shape[1])
+    counting_only = not rank  # the name ``rank`` is rank(R) below
+    chosen = choose_method(method, R.shape[1])  # refuses a bad method also when counting
+    if counting_only:
+        chosen = "counting"
     common = dict(
         d=d,
         n_particles=stable.size,
@@ -243,15 +267,28 @@ def analyze_network(
         method=chosen,
         factorization=factorization if chosen == "sparse" else "",
     )
+    negative = f"Delta Z = {delta_z} < 0 (fewer contacts than N_min = {d * (n_stable - 1) + 1})"
     if n_stable == 0:
         return RigidityResult(
             **common,
-            rank=0,
+            rank=-1 if counting_only else 0,
             singular_values=np.zeros(0),
-            sigma_max=0.0,
+            sigma_max=math.nan if counting_only else 0.0,
             sigma_zero_max=math.nan,
             sss=None,
             flag="no stable particles (not jammed)",
+        )
+    if counting_only:
+        checks, reasons = _check_basis(R, None, forces, tol)
+        return RigidityResult(
+            **common,
+            rank=-1,
+            singular_values=np.zeros(0),
+            sigma_max=math.nan,
+            sigma_zero_max=math.nan,
+            sss=None,
+            checks=checks,
+            flag="; ".join(([negative] if delta_z < 0 else []) + reasons),
         )
     if max_basis_delta_z is not None and delta_z > int(max_basis_delta_z):
         basis = False
@@ -275,9 +312,7 @@ def analyze_network(
     reasons = []
     expected_rank = d * (n_stable - 1)
     if delta_z < 0:
-        reasons.append(
-            f"Delta Z = {delta_z} < 0 (fewer contacts than N_min = {d * (n_stable - 1) + 1})"
-        )
+        reasons.append(negative)
     if rank < expected_rank:
         at_least = "at least " if diagnostics.get("floppy_count_is_lower_bound") else ""
         reasons.append(

@@ -5,10 +5,24 @@ packings series, saving each finished step in the one step store of the workflow
 (``jamming.io.store.StepStore``), and writes the ``rigidity_series`` HDF5 file of
 docs/contracts.md once every step is done; :func:`load_rigidity` reads it back.
 
+What each step gets (docs/stages/rigidity.md, "Where the basis and the rank are
+computed"): the Delta Z counting and the f* checks everywhere; the SSS basis F at the
+*basis steps*, those that ``jamming.forcevolume.series.select_steps(delta_z, P,
+sss_max_delta_z, sss_max_per_delta_z)`` picks (cap 0: every step with 0 <= Delta Z <=
+sss_max_delta_z), the same choice the force volume stage makes with the same cap; rank(R)
+and the smallest singular values (the factorisation of K) at the basis steps and at every
+step with k % ``rank_every`` == 0; the counting alone (``analyze(..., rank=False)``:
+method "counting", rank -1) at the other steps. The basis steps depend on the Delta Z of
+every step, so a first pass counts every step (and saves the steps that are counting-only
+whatever the choice), a second one analyses the rest. With the defaults (cap 0,
+rank_every 1) every step gets the one full analysis it got before.
+
 A rerun resumes from the saved steps when it has the same settings (``sss_max_delta_z``,
-``method``, ``factorization``, the rank tolerance, and the identity of the input packings series: every
-attribute of that file, its provenance included). Other settings are refused with the
-keys that differ; ``resume=False`` (``--no-resume``) starts afresh.
+``sss_max_per_delta_z``, ``rank_every``, ``method``, ``factorization``, the rank
+tolerance, and the identity of the input packings series: every attribute of that file,
+its provenance included); the first pass counts the unsaved steps again (cheap), a saved
+step is never recomputed. Other settings are refused with the keys that differ;
+``resume=False`` (``--no-resume``) starts afresh.
 
 This module must not analyse a packing itself (``jamming.rigidity.analysis``) or read
 anything about the series from its path: d, N and seed come from the input file's
@@ -139,7 +153,12 @@ def _read_attrs(group) -> dict[str, Any]:
 
 
 def store_settings(
-    series, sss_max_delta_z: int, method: str, factorization: str = DEFAULT_FACTORIZATION
+    series,
+    sss_max_delta_z: int,
+    method: str,
+    factorization: str = DEFAULT_FACTORIZATION,
+    sss_max_per_delta_z: int = 0,
+    rank_every: int = 1,
 ) -> dict[str, Any]:
     """What the saved steps depend on: the options and the input file's identity.
 
@@ -148,6 +167,8 @@ def store_settings(
     """
     settings: dict[str, Any] = {
         "sss_max_delta_z": int(sss_max_delta_z),
+        "sss_max_per_delta_z": int(sss_max_per_delta_z),
+        "rank_every": int(rank_every),
         "method": method,
         "factorization": factorization,
         "rank_rtol": RANK_RTOL,
@@ -158,12 +179,36 @@ def store_settings(
 
 
 def _log_step(log, k: int, step: Mapping[str, Any], result: RigidityResult) -> None:
+    rank = result.rank if result.has_rank else "- (counting only)"
     log(
         f"step {step_name(k)}: P={step['P']:.4g} N_stable={result.n_stable}"
-        f" N_contacts={result.n_contacts} Delta Z={result.delta_z} rank={result.rank}"
+        f" N_contacts={result.n_contacts} Delta Z={result.delta_z} rank={rank}"
         f" sss={'yes' if step['has_sss'] else 'no'} gap={result.sss_gap:.3g}"
         f" {step['seconds']:.2f}s" + (f" FLAG: {result.flag}" if result.flag else "")
     )
+
+
+def _check_int(name: str, value, lowest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if int(value) < lowest:
+        raise ValueError(f"{name} must be >= {lowest}, got {value!r}")
+    return int(value)
+
+
+def is_rank_step(k: int, rank_every: int) -> bool:
+    """Whether ladder step k gets rank(R) whatever the basis choice: k % rank_every == 0."""
+    return int(k) % int(rank_every) == 0
+
+
+def basis_steps(delta_z, P, sss_max_delta_z: int, sss_max_per_delta_z: int = 0) -> np.ndarray:
+    """Mask of the steps that get the SSS basis: the force volume stage's own choice
+    (``jamming.forcevolume.series.select_steps``) with rigidity's limit and cap, so that
+    it holds every step the force volume picks with the same cap and a limit up to
+    ``sss_max_delta_z``."""
+    from jamming.forcevolume.series import select_steps
+
+    return select_steps(delta_z, P, int(sss_max_delta_z), int(sss_max_per_delta_z))
 
 
 def analyze_series(
@@ -175,6 +220,8 @@ def analyze_series(
     resume: bool = True,
     log=None,
     factorization: str = DEFAULT_FACTORIZATION,
+    sss_max_per_delta_z: int = 0,
+    rank_every: int = 1,
 ) -> Path:
     """Analyse every ladder step of a packings series and write the ``rigidity_series`` file.
 
@@ -185,9 +232,15 @@ def analyze_series(
     ``jamming.io.SettingsMismatch``), ``resume=False`` starts afresh. The final file
     appears atomically and the saved steps are removed. ``factorization`` is the sparse
     route's factor of K (``jamming.rigidity.kernel.FACTORIZATIONS``).
+
+    The SSS basis is computed at the steps :func:`basis_steps` picks (at most
+    ``sss_max_per_delta_z`` per Delta Z, 0 = every step with 0 <= Delta Z <=
+    ``sss_max_delta_z``), rank(R) and the singular values there and at every step with
+    k % ``rank_every`` == 0, the counting alone elsewhere (module docstring).
     """
-    if int(sss_max_delta_z) < 0:
-        raise ValueError(f"sss_max_delta_z must be >= 0, got {sss_max_delta_z!r}")
+    sss_max_delta_z = _check_int("sss_max_delta_z", sss_max_delta_z, 0)
+    cap = _check_int("sss_max_per_delta_z", sss_max_per_delta_z, 0)
+    rank_every = _check_int("rank_every", rank_every, 1)
     choose_method(method, 0)
     if factorization not in FACTORIZATIONS:
         raise ValueError(
@@ -207,46 +260,115 @@ def analyze_series(
             f" {', '.join(REQUIRED_SERIES_ATTRS)} of its input)"
         )
     out_path = Path(out_path)
-    settings = store_settings(series, sss_max_delta_z, method, factorization)
+    settings = store_settings(series, sss_max_delta_z, method, factorization, cap, rank_every)
     # The ladder's minimised packing is positions + positions_lo in longdouble.
     loader = getattr(series, "packing_extended", series.packing)
     ks = [int(k) for k in table["k"].to_numpy()]
+    Ps = [float(P) for P in table["P"].to_numpy()]
+
+    def run(k: int, rank: bool, basis: bool) -> tuple[RigidityResult, float]:
+        positions, diameters, box_length = loader(k)
+        start = time.perf_counter()
+        result = analyze(
+            positions,
+            diameters,
+            box_length,
+            basis=basis,
+            method=method,
+            max_basis_delta_z=sss_max_delta_z,
+            seed=k & 0x7FFFFFFF,
+            factorization=factorization,
+            rank=rank,
+        )
+        return result, time.perf_counter() - start
+
     with StepStore(out_path, KIND, settings, record, resume=resume) as store:
         steps = store.load()
-        for k, P in zip(ks, table["P"].to_numpy(), strict=True):
-            if k in steps:
-                continue
-            positions, diameters, box_length = loader(k)
-            start = time.perf_counter()
-            result = analyze(
-                positions,
-                diameters,
-                box_length,
-                method=method,
-                max_basis_delta_z=int(sss_max_delta_z),
-                seed=k & 0x7FFFFFFF,
-                factorization=factorization,
-            )
-            seconds = time.perf_counter() - start
+
+        def keep(k: int, P: float, result: RigidityResult, seconds: float) -> None:
             steps[k] = step_fields(result, step_record(result, k, P, seconds))
             store.save(k, steps[k])
             if log is not None:
                 _log_step(log, k, steps[k], result)
+
+        # Pass 1: the Delta Z of every step. A step whose analysis does not depend on the
+        # other steps' Delta Z is finished here: without a cap the basis choice is per
+        # step (a rank step then goes straight to its one full analysis), and a step out
+        # of 0..sss_max_delta_z never gets the basis. Without a cap the full analysis
+        # asks for the basis everywhere, as before the cap existed (analyze leaves it out
+        # above sss_max_delta_z; at Delta Z < 0 it serves the checks and is not stored),
+        # so that the defaults write the same file bitwise.
+        delta_z: dict[int, int] = {}
+        undecided: list[int] = []
+        for k, P in zip(ks, Ps, strict=True):
+            if k in steps:
+                delta_z[k] = int(steps[k]["delta_z"])
+                continue
+            rank_step = is_rank_step(k, rank_every)
+            if cap == 0 and rank_step:
+                keep(k, P, *run(k, rank=True, basis=True))
+                delta_z[k] = int(steps[k]["delta_z"])
+                continue
+            counted, seconds = run(k, rank=False, basis=False)
+            delta_z[k] = counted.delta_z
+            in_range = 0 <= counted.delta_z <= sss_max_delta_z
+            if not in_range:
+                if rank_step:
+                    keep(k, P, *run(k, rank=True, basis=cap == 0))
+                else:
+                    keep(k, P, counted, seconds)
+            elif cap == 0:
+                keep(k, P, *run(k, rank=True, basis=True))
+            else:
+                undecided.append(k)
+        chosen = basis_steps([delta_z[k] for k in ks], Ps, sss_max_delta_z, cap)
+        if log is not None:
+            n_range = sum(0 <= delta_z[k] <= sss_max_delta_z for k in ks)
+            log(
+                f"SSS basis at {int(chosen.sum())} of the {n_range} steps with 0 <= Delta Z <="
+                f" {sss_max_delta_z}"
+                + (f" (at most {cap} per Delta Z)" if cap else "")
+                + f"; rank(R) there and at every step with k % {rank_every} == 0"
+            )
+        # Pass 2: the steps whose basis depended on the choice.
+        pick = dict(zip(ks, chosen.tolist(), strict=True))
+        P_of = dict(zip(ks, Ps, strict=True))
+        for k in undecided:
+            full = pick[k] or is_rank_step(k, rank_every)
+            keep(k, P_of[k], *run(k, rank=full, basis=pick[k]))
         _write_series(
-            out_path, attrs, [steps[k] for k in ks], record, sss_max_delta_z, method, factorization
+            out_path,
+            attrs,
+            [steps[k] for k in ks],
+            record,
+            sss_max_delta_z,
+            method,
+            factorization,
+            cap,
+            rank_every,
         )
         store.discard()
     return out_path
 
 
 def _write_series(
-    out_path: Path, attrs, steps, record, sss_max_delta_z: int, method: str, factorization: str
+    out_path: Path,
+    attrs,
+    steps,
+    record,
+    sss_max_delta_z: int,
+    method: str,
+    factorization: str,
+    sss_max_per_delta_z: int = 0,
+    rank_every: int = 1,
 ) -> None:
     with hdf5_atomic(out_path, KIND, record) as out:
         for key in COPIED_SERIES_ATTRS:
             if key in attrs:
                 out.attrs[key] = attrs[key]
         out.attrs["sss_max_delta_z"] = int(sss_max_delta_z)
+        out.attrs["sss_max_per_delta_z"] = int(sss_max_per_delta_z)
+        out.attrs["rank_every"] = int(rank_every)
         out.attrs["method"] = method
         out.attrs["factorization"] = factorization
         out.attrs["rank_rtol"] = RANK_RTOL
