@@ -53,6 +53,7 @@ from jamming.packings.secant import Trial, options_of, target_pressure
 __all__ = ["CORRECTOR_ITERATIONS", "Response", "continue_step", "linear_response"]
 
 CORRECTOR_ITERATIONS = 10  # Newton iterations of one corrector before the fallback
+CORRECTOR_FACTORIZATIONS = 1  # factorisations of one corrector (CG on the last one between)
 RATTLER_PASSES = 4  # passes of the predictor's move of rattlers out of contact
 
 
@@ -310,7 +311,7 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
             # converge); it then preconditions the rest of the step
             workspace = {
                 "preconditioner": preconditioner,
-                "max_factorizations": 1,
+                "max_factorizations": CORRECTOR_FACTORIZATIONS,
                 "recycle": True,
             }
             hi, lo, state, its, ok = newton_polish(

@@ -63,29 +63,48 @@ MAX_DOUBLINGS = 60
 # ... and never moves a particle by more than this fraction of the smallest diameter: a
 # rearrangement moves particles by a fraction of a gap, not through their neighbours.
 MAX_MOVE = 0.1
+# Restarts of the Lanczos iteration for the negative modes, and modes asked for at most.
+EIGEN_ITERATIONS = 300
+MAX_MODES = 4
+# FIRE's budget on the way off a saddle (of the scene's max_fire_iterations at most).
+ESCAPE_FIRE_ITERATIONS = 200_000
 
 
 def negative_modes(hi, diameters, box_length, state, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """(eigenvalues, modes (count, N, d)) of the ``count`` negative eigenvalues nearest 0
-    of the Hessian of ``state``'s network on its stable particles, modes of unit norm.
+    """(eigenvalues, modes (n, N, d)) of up to ``count`` of the most negative eigenvalues
+    of the Hessian of ``state``'s network on its stable particles, modes of unit norm;
+    none where the eigensolver does not converge within :data:`EIGEN_ITERATIONS`.
 
     The rattlers' dofs are left out: their blocks carry only the small regularising
-    spring, whose eigenvalues (~1e-12) would otherwise be the ones nearest 0.
+    spring, whose eigenvalues (~1e-12) would otherwise crowd those nearest 0. The shift
+    is below every eigenvalue: the stress term of a particle is at least -(its
+    contacts) x max f/r, so with sigma = -4 d max f/r the shifted matrix is positive and
+    the negative eigenvalues are the ones nearest sigma. (Shift-invert at 0 did not
+    converge in minutes where a near-zero mode sits next to them: d = 4, N = 1024.)
     """
     n, d = hi.shape
     a, dofs = network_hessian(hi, diameters, float(box_length), state)
     keep = state.stable[dofs // d]
     a = a[keep][:, keep].tocsc()
     size = a.shape[0]
-    count = int(min(count, size - 1))
-    if count < 1:
-        return np.zeros(0), np.zeros((0, n, d))
-    # shift-invert at 0: "SA" orders 1 / lambda, whose most negative values belong to
-    # the negative eigenvalues nearest 0 (the positive ones are all on the other side)
-    values, vectors = spla.eigsh(a, k=count, sigma=0.0, which="SA", v0=np.ones(size))
+    count = int(min(count, MAX_MODES, size - 1))
+    none = np.zeros(0), np.zeros((0, n, d))
+    if count < 1 or not state.tension_max > 0:
+        return none
+    sigma = -4.0 * d * float(state.tension_max)
+    try:
+        values, vectors = spla.eigsh(
+            a, k=count, sigma=sigma, which="LM", v0=np.ones(size), maxiter=EIGEN_ITERATIONS
+        )
+    except spla.ArpackNoConvergence as exc:
+        values, vectors = exc.eigenvalues, exc.eigenvectors
+    except (RuntimeError, ValueError):  # a singular shifted matrix: no mode to offer
+        return none
     order = np.argsort(values)
     values, vectors = values[order], vectors[:, order]
     negative = values < 0
+    if not negative.any():
+        return none
     modes = np.zeros((int(negative.sum()), n * d))
     modes[:, dofs[keep]] = vectors[:, negative].T
     return values[negative], modes.reshape(-1, n, d)
@@ -154,7 +173,10 @@ def leave_saddles(settings, found: dict, P_target: float, box_length: float) -> 
     d, L = settings.d, float(box_length)
     options = options_of(settings)
     fire_first = dataclasses.replace(
-        options, newton_first_below=0.0, fire_tolerance=ESCAPE_FIRE_TOLERANCE
+        options,
+        newton_first_below=0.0,
+        fire_tolerance=ESCAPE_FIRE_TOLERANCE,
+        max_fire_iterations=min(options.max_fire_iterations, ESCAPE_FIRE_ITERATIONS),
     )
     escapes = 0
     while True:
