@@ -41,6 +41,7 @@ from jamming.packings.secant import BranchEndError, Trial, describe, options_of,
 
 __all__ = [
     "ESCAPE_FIRE_TOLERANCE",
+    "first_step",
     "MAX_DOUBLINGS",
     "MAX_ESCAPES",
     "descend",
@@ -63,6 +64,8 @@ MAX_DOUBLINGS = 60
 # ... and never moves a particle by more than this fraction of the smallest diameter: a
 # rearrangement moves particles by a fraction of a gap, not through their neighbours.
 MAX_MOVE = 0.1
+# The line search's first step lowers the energy by this fraction (to second order).
+FIRST_DROP = 1e-12
 # Restarts of the Lanczos iteration for the negative modes, and modes asked for at most.
 EIGEN_ITERATIONS = 300
 MAX_MODES = 4
@@ -110,16 +113,36 @@ def negative_modes(hi, diameters, box_length, state, count: int) -> tuple[np.nda
     return values[negative], modes.reshape(-1, n, d)
 
 
-def _energy(hi, lo, diameters, box_length, candidates) -> float:
-    return network_state(hi, lo, diameters, box_length, candidates).energy
+def _energy(hi, lo, diameters, box_length, candidates, stable) -> float:
+    """The energy of the overlapping pairs among ``stable`` particles: a rattler the
+    stable ones move into gets out of their way (FIRE moves it after the descent), so
+    its pairs are no part of the landscape the mode descends."""
+    overlap = network_state(hi, lo, diameters, box_length, candidates).overlap
+    among = stable[candidates[:, 0]] & stable[candidates[:, 1]]
+    return float(np.sum(np.where(among & (overlap > 0), overlap, 0.0) ** 2))
 
 
-def descend(hi, lo, diameters, box_length, mode, scale: float, skin: float):
+def first_step(energy: float, curvature: float) -> float:
+    """The first displacement of :func:`descend` along a unit mode of ``curvature`` < 0:
+    where the energy falls by :data:`FIRST_DROP` of ``energy``, far above its float64
+    resolution and far below any contact the mode might close. (The median overlap
+    times the diameter, tried first, overshot such a contact at d = 3, N = 1024, seed 2,
+    k = -50 of the medium scene: a pair 1e-6 from touching blocks the mode, and the energy
+    rose both ways from the first step.)"""
+    if not (energy > 0 and curvature < 0):
+        return 0.0
+    return float(np.sqrt(2.0 * FIRST_DROP * energy / -curvature))
+
+
+def descend(hi, lo, diameters, box_length, mode, scale: float, skin: float, stable=None):
     """The lowest-energy point of x + t ``mode`` over t = +-scale 2^j (j = 0, 1, ...),
     each way until the energy rises: (hi, lo, t, energy drop relative to the start).
 
-    ``scale`` is the first displacement (of the order of the contacts' overlaps times
-    the diameter); ``skin`` (absolute) the neighbour list's, rebuilt when a step moves a
+    ``scale`` is the first displacement (:func:`first_step`); ``stable`` (default:
+    every particle) the particles whose pairs count in the energy (see :func:`_energy`:
+    with the rattlers' pairs in it, the energy rose along a mode of curvature -6e-6 at
+    d = 3, N = 1024, seed 2, k = -50 of the medium scene, where stable particles pressed
+    into rattlers held still); ``skin`` (absolute) the neighbour list's, rebuilt when a step moves a
     particle further than half of it. Returns t = 0 where neither way goes down.
     """
     box_length = float(box_length)
@@ -128,8 +151,9 @@ def descend(hi, lo, diameters, box_length, mode, scale: float, skin: float):
     if reach == 0 or not scale > 0:
         return hi, lo, 0.0, 0.0
     t_max = MAX_MOVE * float(np.min(diameters)) / reach
+    stable = np.ones(len(hi), dtype=bool) if stable is None else np.asarray(stable, dtype=bool)
     candidates = build_pairs(hi, diameters, box_length, skin)
-    start = _energy(hi, lo, diameters, box_length, candidates)
+    start = _energy(hi, lo, diameters, box_length, candidates, stable)
     best_t, best_e = 0.0, start
     for sign in (1.0, -1.0):
         near, previous = candidates, start
@@ -140,7 +164,7 @@ def descend(hi, lo, diameters, box_length, mode, scale: float, skin: float):
             trial_hi, trial_lo = dd_add(hi, lo, t * mode)
             if abs(t) * reach > 0.5 * skin:  # the list of the start no longer holds
                 near = build_pairs(trial_hi, diameters, box_length, skin)
-            energy = _energy(trial_hi, trial_lo, diameters, box_length, near)
+            energy = _energy(trial_hi, trial_lo, diameters, box_length, near, stable)
             if energy >= previous:
                 break
             previous = energy
@@ -194,12 +218,13 @@ def leave_saddles(settings, found: dict, P_target: float, box_length: float) -> 
         found["negative_modes"] = -1 if negative is None else int(negative)
         if not negative or escapes >= MAX_ESCAPES:
             return found
-        _, modes = negative_modes(hi, D, L, response.state, negative)
-        overlaps = response.state.overlap[response.state.mask]
-        scale = float(np.median(overlaps)) * float(np.mean(D)) if len(overlaps) else 0.0
+        values, modes = negative_modes(hi, D, L, response.state, negative)
         if not len(modes):
             return found
-        start_hi, start_lo, t, _ = descend(hi, lo, D, L, modes[0], scale, options.skin * D.min())
+        scale = first_step(response.state.energy, float(values[0]))
+        start_hi, start_lo, t, _ = descend(
+            hi, lo, D, L, modes[0], scale, options.skin * D.min(), response.state.stable
+        )
         if t == 0.0:
             return found
         escapes += 1
