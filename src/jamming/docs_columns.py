@@ -297,6 +297,16 @@ BENCHMARK_COLUMNS: dict[str, list[str | tuple[str, ...]]] = {
         "max_err_ratio",
         "note",
     ],
+    "rigidity_counting": [
+        "source",
+        "d",
+        "N",
+        "delta_z",
+        "counting_cpu_s",
+        "rank_cpu_s",
+        "counting_over_rank",
+        "repeats",
+    ],
     "cost_estimate_paper": [
         "stage",
         "d",
