@@ -307,6 +307,16 @@ def test_chain_and_fit_nine_decades_scene_like():
     assert not doc["warnings"]
 
 
+def test_a_p_c_above_the_fit_range_is_warned_of():
+    """A range that ends far below the crossover (true P_c = 1e-3) cannot see P_c: its
+    error is larger than its value, and the fit says so."""
+    _, doc = analyze(_scene(21), **FAST, fit_P_max=3e-5)
+    assert doc["fit_P_max"] <= 3e-5
+    assert doc["P_c"] is not None and doc["P_c"] > doc["fit_P_max"]
+    assert doc["P_c_err"] > doc["P_c"]
+    assert any("above the top of the fit range" in w for w in doc["warnings"])
+
+
 def test_a_density_of_states_with_a_crossover_is_not_a_good_collapse():
     """The model does not hold (the fluctuation shape triples at P_x): warned, bad chi^2."""
     alpha = crossover_alpha(P_NINE, A_SCENE, P_x=1e-4)

@@ -264,6 +264,12 @@ def fit_curve(curve: CurveResult, d: int, m: int, settings: AngoricitySettings) 
             f" ({fit.dof:.1f} effective dof, p = {fit.chi2_p_value:.2g}): the differences"
             " scatter about the model more than their bootstrap noise"
         )
+    if np.isfinite(fit.P_c) and fit.P_c > fit.P_max:
+        # d = 2, N = 256 of the default scene: the range stopped at 3.2e-3, P_c = 0.031
+        warnings.append(
+            f"P_c = {fit.P_c:.3g} lies above the top of the fit range (P = {fit.P_max:.3g}):"
+            " the crossover is not in the data fitted, so P_c extrapolates the 1/P branch"
+        )
     doc = {
         "A": fit.A,
         "c1": fit.c1,
