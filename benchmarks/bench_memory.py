@@ -1,7 +1,7 @@
 """Memory of a `jamming packings` job against the lower bound the refusals use.
 
 The command line and the config validation refuse a job whose memory need exceeds what
-the machine offers (:func:`jamming.cluster.memory_need_mb`). For the packings stage the
+the machine offers (:func:`jamming.memory.memory_need_mb`). For the packings stage the
 need is ``BASE_MEMORY_MB + PACKINGS_BYTES_PER_PARTICLE_DIM * N * d``; this benchmark
 measures the real thing: each (d, N) job runs for ``--seconds`` (long enough to be in its
 first minimisation, whose arrays are those of every later step), its peak resident set
@@ -26,7 +26,7 @@ from pathlib import Path
 import pandas as pd
 
 from jamming import io
-from jamming.cluster import BASE_MEMORY_MB, MB, PACKINGS_BYTES_PER_PARTICLE_DIM, memory_need_mb
+from jamming.memory import BASE_MEMORY_MB, MB, PACKINGS_BYTES_PER_PARTICLE_DIM, memory_need_mb
 
 JAMMING = Path(sys.executable).parent / "jamming"
 

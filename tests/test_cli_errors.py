@@ -79,7 +79,7 @@ def test_a_huge_packing_is_refused_with_its_memory_before_allocating(tmp_path):
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     result = run("packings", "--d", 3, "--N", 100_000_000, "--seed", 0, "--out", out, env=LIMIT)
     line = one_line_error(result, "packings")
-    from jamming.cluster import format_mb, memory_need_mb
+    from jamming.memory import format_mb, memory_need_mb
 
     need = format_mb(memory_need_mb("packings", 3, 100_000_000))
     assert f"d=3, N=100000000 needs at least {need} of memory, more than the 15.6 GB" in line

@@ -93,7 +93,7 @@ def test_a_fit_range_with_only_a_low_end_is_valid():
 def test_the_memory_limit_is_what_the_machine_offers(monkeypatch):
     import os
 
-    from jamming.cluster import MB, memory_limit
+    from jamming.memory import MB, memory_limit
 
     monkeypatch.delenv("JAMMING_MAX_MEMORY_MB", raising=False)
     limit, source = memory_limit()
@@ -115,8 +115,9 @@ def test_a_scene_whose_jobs_cannot_fit_in_memory_is_refused_by_key(monkeypatch):
     text = str(info.value)
     # the job that needs most is named: angoricity holds the clusters of every series,
     # 8 bytes each, of every step of the 4 series
-    from jamming.cluster import BASE_MEMORY_MB, MB, format_mb, ladder_steps
+    from jamming.cluster import ladder_steps
     from jamming.config import section_defaults
+    from jamming.memory import BASE_MEMORY_MB, MB, format_mb
 
     # the system with the longest expected ladder (the first of equals)
     systems = [(s["d"], s["N"]) for s in BASE["systems"]]
@@ -142,8 +143,9 @@ def test_a_scene_whose_jobs_cannot_fit_in_memory_is_refused_by_key(monkeypatch):
 
 
 def test_the_memory_model_is_a_lower_bound_of_what_it_counts():
-    from jamming.cluster import BASE_MEMORY_MB, MB, ladder_steps, memory_need_mb
+    from jamming.cluster import ladder_steps
     from jamming.config import section_defaults
+    from jamming.memory import BASE_MEMORY_MB, MB, memory_need_mb
 
     config = {"localpressure": {"n_clusters": 1000}, "packing": {"n_per_decade": 10}}
     steps = ladder_steps(3, 256, {**section_defaults("packing"), "n_per_decade": 10})

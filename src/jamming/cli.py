@@ -7,7 +7,7 @@ lists them and runs the checks every command gets before its work:
 - the outputs a command declares (``set_defaults(outputs=("out",), output_dirs=(...))``,
   argument dests) must be writable (:func:`jamming.io.check_writable`);
 - the memory a command declares it needs (``set_defaults(memory="<stage>")``, see
-  :mod:`jamming.commands`) must fit in :func:`jamming.cluster.memory_limit`;
+  :mod:`jamming.commands`) must fit in :func:`jamming.memory.memory_limit`;
 - bad input ends in one line on stderr and exit status 2, never a traceback: a
   ``ValueError`` (the project's errors: config, arguments, a foreign or corrupt file) and
   the errors a damaged input or a broken machine raise in library code (``OSError``, a
@@ -88,8 +88,8 @@ def check_memory(args) -> None:
     stage = getattr(args, "memory", None)
     if stage is None:
         return
-    from jamming.cluster import format_mb, memory_limit
     from jamming.commands import memory_need
+    from jamming.memory import format_mb, memory_limit
 
     need, what = memory_need(stage, args)
     limit, source = memory_limit()

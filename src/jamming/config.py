@@ -329,7 +329,7 @@ def check_stage_settings(config: Mapping[str, Any]) -> None:
 
 def check_memory(config: Mapping[str, Any]) -> None:
     """Every job of the scene needs less memory than this machine offers (jamming.cluster)."""
-    from jamming.cluster import format_mb, memory_limit, scene_memory_problems
+    from jamming.memory import format_mb, memory_limit, scene_memory_problems
 
     problems = scene_memory_problems(config)
     if problems:

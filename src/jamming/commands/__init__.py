@@ -6,8 +6,8 @@ command declares with ``set_defaults`` what :mod:`jamming.cli` checks before its
 - ``outputs=("out", ...)``: the argument dests that name files it writes, and
   ``output_dirs=(...)`` those that name folders (must be writable);
 - ``memory="<stage>"``: its memory need is the stage's lower bound of
-  :func:`jamming.cluster.memory_need_mb`, with the sizes taken from its arguments and
-  input files by :func:`memory_need` (refused above :func:`jamming.cluster.memory_limit`).
+  :func:`jamming.memory.memory_need_mb`, with the sizes taken from its arguments and
+  input files by :func:`memory_need` (refused above :func:`jamming.memory.memory_limit`).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _system(path, kind: str) -> tuple[int, int]:
 
 def memory_need(stage: str, args) -> tuple[float, str]:
     """(MB at least, what) of the job ``args`` of ``stage`` (see jamming.cluster)."""
-    from jamming.cluster import BASE_MEMORY_MB, MB, memory_need_mb
+    from jamming.memory import BASE_MEMORY_MB, MB, memory_need_mb
 
     if stage == "packings":
         need = memory_need_mb("packings", args.d, args.N)
