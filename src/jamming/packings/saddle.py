@@ -36,7 +36,8 @@ import scipy.sparse.linalg as spla
 from jamming.packings.continuation import linear_response
 from jamming.packings.minimize import MinimizationError, minimize
 from jamming.packings.neighbors import build_pairs
-from jamming.packings.newton import dd_add, network_hessian, network_state
+from jamming.packings.newton import dd_add, network_hessian
+from jamming.packings.precise import pair_geometry
 from jamming.packings.secant import BranchEndError, Trial, describe, options_of, target_pressure
 
 __all__ = [
@@ -117,7 +118,7 @@ def _energy(hi, lo, diameters, box_length, candidates, stable) -> float:
     """The energy of the overlapping pairs among ``stable`` particles: a rattler the
     stable ones move into gets out of their way (FIRE moves it after the descent), so
     its pairs are no part of the landscape the mode descends."""
-    overlap = network_state(hi, lo, diameters, box_length, candidates).overlap
+    overlap = pair_geometry(hi, lo, diameters, float(box_length), candidates)[0]
     among = stable[candidates[:, 0]] & stable[candidates[:, 1]]
     return float(np.sum(np.where(among & (overlap > 0), overlap, 0.0) ** 2))
 
@@ -142,8 +143,8 @@ def descend(hi, lo, diameters, box_length, mode, scale: float, skin: float, stab
     every particle) the particles whose pairs count in the energy (see :func:`_energy`:
     with the rattlers' pairs in it, the energy rose along a mode of curvature -6e-6 at
     d = 3, N = 1024, seed 2, k = -50 of the medium scene, where stable particles pressed
-    into rattlers held still); ``skin`` (absolute) the neighbour list's, rebuilt when a step moves a
-    particle further than half of it. Returns t = 0 where neither way goes down.
+    into rattlers held still); ``skin`` (absolute) the neighbour list's, rebuilt when a
+    step moves a particle further than half of it. Returns t = 0 where neither way goes down.
     """
     box_length = float(box_length)
     mode = np.asarray(mode, dtype=np.float64)
@@ -239,12 +240,7 @@ def leave_saddles(settings, found: dict, P_target: float, box_length: float) -> 
                 {"positions": relaxed.positions, "diameters": D, "phi": trial.phi},
             )
         moved = Trial(relaxed, D, L, d)
-        spent = {
-            "fire_iterations": relaxed.fire_iterations,
-            "newton_iterations": relaxed.newton_iterations,
-            "pair_evaluations": relaxed.pair_evaluations,
-            "factorizations": relaxed.factorizations,
-        }
+        spent = {key: getattr(relaxed, key) for key in _COUNTS}
         if abs(moved.P / P_target - 1) <= settings.P_tolerance:
             again = {"trial": moved, "adjustments": 0, "dP_dphi": found["dP_dphi"], **spent}
         else:
