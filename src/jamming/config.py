@@ -245,11 +245,11 @@ def check_scene(config: Mapping[str, Any]) -> None:
             "config key 'rigidity.sss_max_delta_z': the force volume needs the SSS basis up to"
             f" forcevolume.max_delta_z={fv['max_delta_z']}, got {config['rigidity']['sss_max_delta_z']}"
         )
-    # Per Delta Z, select_steps' choice depends on the cap and those steps alone: rigidity
-    # holds a basis at every step the force volume picks when its cap is 0 or the same.
+    from jamming.rigidity.series import basis_covers
+
     rigidity_cap = config["rigidity"]["sss_max_per_delta_z"]
     fv_cap = fv["max_per_delta_z"] or 0  # null = no cap, as 0
-    if rigidity_cap not in (0, fv_cap):
+    if not basis_covers(rigidity_cap, fv_cap):
         if fv_cap == 0:
             picks = (
                 f"every step with Delta Z <= {fv['max_delta_z']}"

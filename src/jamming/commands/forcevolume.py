@@ -103,6 +103,7 @@ def run(args) -> int:
     if not args.rigidity.exists():
         raise ValueError(f"{args.rigidity}: no such rigidity series file")
     from jamming.rigidity import load_rigidity
+    from jamming.rigidity.series import basis_covers
 
     series = load_rigidity(args.rigidity)
     series_seed = series.attrs.get("seed")
@@ -125,7 +126,7 @@ def run(args) -> int:
     )
     # The rigidity stage stores the basis at the steps its own cap picks (all in range for 0).
     rigidity_cap = int(series.attrs.get("sss_max_per_delta_z", 0))
-    if rigidity_cap not in (0, settings.max_per_delta_z):
+    if not basis_covers(rigidity_cap, settings.max_per_delta_z):
         raise ValueError(
             f"{args.rigidity} holds the SSS basis at the at most {rigidity_cap} steps per"
             f" Delta Z that --max-per-delta-z {rigidity_cap} picks (its"

@@ -201,6 +201,15 @@ def is_rank_step(k: int, rank_every: int) -> bool:
     return int(k) % int(rank_every) == 0
 
 
+def basis_covers(rigidity_cap: int, forcevolume_cap: int | None) -> bool:
+    """Whether the basis steps of ``sss_max_per_delta_z`` = ``rigidity_cap`` hold every
+    step the force volume picks with ``max_per_delta_z`` = ``forcevolume_cap`` (a limit
+    ``sss_max_delta_z`` at least the force volume's assumed): per Delta Z, select_steps'
+    choice depends on the cap and those steps alone, so a cap of 0 (every step) or the
+    same cap. None is no cap, as 0."""
+    return int(rigidity_cap) in (0, int(forcevolume_cap or 0))
+
+
 def basis_steps(delta_z, P, sss_max_delta_z: int, sss_max_per_delta_z: int = 0) -> np.ndarray:
     """Mask of the steps that get the SSS basis: the force volume stage's own choice
     (``jamming.forcevolume.series.select_steps``) with rigidity's limit and cap, so that
