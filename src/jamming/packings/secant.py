@@ -137,7 +137,8 @@ def target_pressure(
     ``preconditioner`` (a Newton factorisation of a nearby packing) is handed to every
     minimisation. ``relax_options``: the options of every trial, which then relaxes
     from the start with no margin network (the way off a saddle,
-    :mod:`jamming.packings.saddle`: Newton from the start could converge back onto it). A trial whose minimisation does not converge is never kept; it bounds phi like an
+    :mod:`jamming.packings.saddle`: Newton from the start could converge back onto it).
+    A trial whose minimisation does not converge is never kept; it bounds phi like an
     unjammed one (or, above the start, halves the step). When decompressions of
     ``BRANCH_END_BASES`` successive jammed packings with P > P_target all unjam (or fail
     to minimise), the branch ends above the target: :class:`BranchEndError` (d=2, N=128,
