@@ -1,9 +1,8 @@
 # The medium scene: the paper's four dimensions at two sizes, m = 50 as in the paper.
-#   snakemake --cores 2 --configfile configs/medium.yaml
-# Meant for 90 minutes on 2 cores; the calibrated cost model (`jamming cluster-estimate
-# configs/medium.yaml`, docs/cluster.md) puts it at several times that, most of it the
-# four d = 5, N = 1024 ladders (the ladder's cost per step at that size is the packings
-# stage's to bring down); without them the rest fits the 90 minutes.
+#   make figures SCENE=configs/medium.yaml
+# Meant for 90 minutes on 2 cores; `jamming cluster-estimate configs/medium.yaml` gives the
+# calibrated cost model's core-hours (docs/cluster.md), most of them the four d = 5,
+# N = 1024 ladders.
 # Two N per d give the claims in N: P_c and delta z_c independent of N (a slope in ln N),
 # gamma and h_f falling with N.
 scene: medium
@@ -44,7 +43,11 @@ angoricity:
   # elsewhere nothing changes. The other way is 40 steps per decade, at twice the cost.
   bridge_gaps: true
 rigidity:
-  # the SSS basis only where the force volume uses it
+  # As the paper scene: the SSS basis only at the steps the force volume uses (Delta Z <= 16,
+  # 2 per Delta Z), and rank(R), which only validates the Delta Z counting, at those steps
+  # and every 10th (twice a decade); the counting and f* checks run at every step.
   sss_max_delta_z: 16
+  sss_max_per_delta_z: 2
+  rank_every: 10
 figures:
   main_system: {d: 3, N: 256}
