@@ -44,7 +44,7 @@ docs: $(STAMP)
 	$(BIN)/snakemake --cores $(CORES) docs --configfile $(SCENE)
 
 test: $(STAMP) lint format-check dryrun
-	$(BIN)/python -m pytest -n $(CORES) --timeout 900 --durations=15
+	$(BIN)/python -m pytest -n $(CORES) --dist loadgroup --timeout 900 --durations=15
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n $(CORES) -m "not slow and not cluster"

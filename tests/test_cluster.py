@@ -347,23 +347,38 @@ def _checkpoint_steps(folder: Path) -> dict[str, tuple[float, np.ndarray]]:
     return steps
 
 
-@pytest.mark.cluster
-@pytest.mark.workflow
-@pytest.mark.slow
-def test_ci_scene_on_slurm_and_fault_recovery(tmp_path):
+@pytest.fixture(scope="module")
+def slurm_cluster():
+    """One test cluster for the module's tests: they share the xdist group "slurm", so
+    one worker runs them one after the other while the other workers go on (a cluster
+    each would wait for the other's /etc/slurm/slurm.conf, a worker idle meanwhile)."""
     state, env = _start_cluster()
-    # One compile cache for every run here (`make test` sets one for the whole suite),
-    # warmed by the local runs before the SLURM jobs read it.
-    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
     try:
-        _check_ci_scene(tmp_path, env)
-        _check_cancel_and_resume(tmp_path, env)
-        assert not [j for j in _slurm_jobs(env) if j[1] in ("PENDING", "RUNNING", "COMPLETING")]
+        yield env
     finally:
         _stop_cluster(state)
     assert not Path("/etc/slurm/slurm.conf").is_symlink() or not os.readlink(
         "/etc/slurm/slurm.conf"
     ).startswith(str(state))
+
+
+def _job_env(cluster_env: dict, tmp_path: Path) -> dict:
+    env = dict(cluster_env)
+    # One compile cache for every run of a test (`make test` sets one for the whole
+    # suite), warmed by the local runs before the SLURM jobs read it.
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
+    return env
+
+
+@pytest.mark.cluster
+@pytest.mark.workflow
+@pytest.mark.slow
+@pytest.mark.xdist_group("slurm")
+def test_ci_scene_on_slurm_and_fault_recovery(tmp_path, slurm_cluster):
+    env = _job_env(slurm_cluster, tmp_path)
+    _check_ci_scene(tmp_path, env)
+    _check_cancel_and_resume(tmp_path, env)
+    assert not [j for j in _slurm_jobs(env) if j[1] in ("PENDING", "RUNNING", "COMPLETING")]
 
 
 def _check_ci_scene(tmp_path: Path, env: dict) -> None:
@@ -476,16 +491,12 @@ def _check_cancel_and_resume(tmp_path: Path, env: dict) -> None:
 @pytest.mark.cluster
 @pytest.mark.workflow
 @pytest.mark.slow
-def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path):
+@pytest.mark.xdist_group("slurm")
+def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path, slurm_cluster):
     """The 24 h limit scaled down to SLURM's smallest, one minute: a ladder job that needs
     more is killed at its limit (TIMEOUT), resubmitted by the profile's retries, resumes
     from its step store each time, and ends with the series of an uninterrupted run."""
-    state, env = _start_cluster()
-    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
-    try:
-        _check_walltime_resume(tmp_path, env)
-    finally:
-        _stop_cluster(state)
+    _check_walltime_resume(tmp_path, _job_env(slurm_cluster, tmp_path))
 
 
 def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
@@ -509,6 +520,7 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
         wall = float(np.sum(f["table"]["seconds"]))  # SLURM limits wall time
     assert wall > 60, f"the ladder took {wall:.0f} s: too short to outlast a 1-minute limit"
     retries = int(math.ceil(wall / 20)) + 2  # each attempt keeps at least ~20 s of steps
+    earlier = {j[0] for j in _slurm_jobs(env)}  # the cluster may have run another test's jobs
     run = _snakemake(
         remote,
         env,
@@ -523,7 +535,7 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     )
     text = run.stdout + run.stderr
     assert run.returncode == 0, "the ladder did not end through its retries\n" + _tail(run)
-    states = [j[1] for j in _slurm_jobs(env) if "rule_packings" in j[2]]
+    states = [j[1] for j in _slurm_jobs(env) if "rule_packings" in j[2] and j[0] not in earlier]
     assert states.count("TIMEOUT") >= 1 and len(states) >= 2, (states, text[-3000:])
     log = (remote / "logs/packings/d3/N512/seed0.log").read_text()
     assert re.search(r"resuming from \d+ checkpointed steps", log), log[:2000]
