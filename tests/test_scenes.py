@@ -3,7 +3,8 @@ every figure draws the paper's four dimensions, and the cost estimate of every s
 
 - ``test_scene_dry_run``: ``snakemake -n`` of config.yaml and configs/medium.yaml plans
   one ladder, rigidity, force-volume and local-pressure job per (d, N, seed) of the
-  scene, one angoricity job per (d, N), and every figure.
+  scene, one angoricity job per (d, N), and every figure; the per-series jobs carry
+  their chain's expected CPU minutes as priority, the largest system's the highest.
 - ``test_every_figure_draws_four_dimensions``: a synthetic results tree with d = 2..5
   through ``jamming figure <name>`` (as the workflow calls it); each figure that shows
   systems must carry the paper's colour of every d.
@@ -71,6 +72,23 @@ def test_scene_dry_run(tmp_path, snakemake_bin, scene):
     for d, n in systems:
         for seed in config["seeds"]:
             assert f"results/forcevolume/d{d}/N{n}/seed{seed}.csv" in text
+    # the longest per-series chains first: every job of a system has its chain's expected
+    # CPU minutes as its priority, the same for all its stages, growing with the cost
+    priority = {}
+    for block in re.split(r"\n(?:local)?rule ", text)[1:]:
+        rule = block.split(":", 1)[0]
+        series = re.search(r"wildcards: d=(\d+), N=(\d+), seed=\d+", block)
+        if rule in ("packings", "rigidity", "forcevolume", "localpressure"):
+            value = re.search(r"priority: ([\d.]+)", block)
+            assert value, f"a {rule} job without a priority"
+            system = (int(series.group(1)), int(series.group(2)))
+            priority.setdefault(system, set()).add(float(value.group(1)))
+    assert systems <= set(priority), priority
+    assert all(len(values) == 1 for values in priority.values()), priority
+    chain = {system: values.pop() for system, values in priority.items()}
+    biggest = max(systems, key=lambda s: s[0] * s[1])
+    assert max(systems, key=chain.get) == biggest, chain
+    assert min(chain.values()) > 0, chain
 
 
 # ------------------------------------------------------------------- four dimensions

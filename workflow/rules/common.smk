@@ -75,6 +75,18 @@ def runtime_for(stage):
     return runtime_of_job
 
 
+def series_priority(wildcards):
+    """priority of a per-series job: the expected CPU minutes of its (d, N)'s whole chain
+    (ladder, rigidity, force volume, local pressure; jamming.cluster), so that the longest
+    chains start first and a run does not end on one late ladder (the medium scene on
+    2 cores: the four d = 5, N = 1024 ladders are half its CPU time). Scheduling only.
+    """
+    from jamming.cluster import SERIES_STAGES, estimated_minutes
+
+    d, n = _job_system(wildcards)
+    return round(sum(estimated_minutes(s, d, n, config) for s in SERIES_STAGES), 2)
+
+
 # Inputs that depend on a {name} wildcard (the figures): `table`
 # maps each name to {command-line option: file or files}; `reads_too` to further files
 # the job reads without naming them (e.g. the fit beside each angoricity curve).

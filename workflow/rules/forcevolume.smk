@@ -11,6 +11,7 @@ rule forcevolume:
         "results/forcevolume/d{d}/N{N}/seed{seed}.csv",
     log:
         "logs/forcevolume/d{d}/N{N}/seed{seed}.log",
+    priority: series_priority
     conda:
         ENV
     threads: 1

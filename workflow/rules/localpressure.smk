@@ -11,6 +11,7 @@ rule localpressure:
         "results/localpressure/d{d}/N{N}/seed{seed}.h5",
     log:
         "logs/localpressure/d{d}/N{N}/seed{seed}.log",
+    priority: series_priority
     conda:
         ENV
     threads: 1

@@ -11,6 +11,7 @@ rule packings:
         "results/packings/d{d}/N{N}/seed{seed}.h5",
     log:
         "logs/packings/d{d}/N{N}/seed{seed}.log",
+    priority: series_priority
     conda:
         ENV
     threads: 1

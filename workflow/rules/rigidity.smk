@@ -12,6 +12,7 @@ rule rigidity:
         "results/rigidity/d{d}/N{N}/seed{seed}.h5",
     log:
         "logs/rigidity/d{d}/N{N}/seed{seed}.log",
+    priority: series_priority
     conda:
         ENV
     threads: 1
