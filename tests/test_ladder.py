@@ -96,9 +96,12 @@ def check_series(path, settings):
     assert sorted(series.events[series.events["kind"] == "rejam"]["k"]) == sorted(
         t[t["rejams"] > 0]["k"]
     )
-    # phi grows with P (a rearrangement may break this locally, so not step by step)
+    # phi grows with P (a rearrangement may break this locally, so not step by step:
+    # at most one step in ten, and one in a short series, where one rearrangement is
+    # 1/8 of the steps; which step rearranges depends on the machine's last bits)
     assert t["phi"].iloc[-1] > t["phi"].iloc[0]
-    assert np.mean(np.diff(t["phi"]) > 0) >= 0.9
+    falls = int(np.sum(np.diff(t["phi"]) <= 0))
+    assert falls <= max(1, int(0.1 * (len(t) - 1))), (falls, len(t))
     return series
 
 
