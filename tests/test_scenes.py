@@ -24,7 +24,7 @@ import pytest
 from conftest import job_stats
 from matplotlib.colors import to_hex
 
-from jamming import io, scaling
+from jamming import cluster, io, scaling
 from jamming.config import load_scene
 from jamming.constants import box_is_wide_enough, smallest_n
 from jamming.figures import FIGURES, style
@@ -77,8 +77,8 @@ def test_scene_dry_run(tmp_path, snakemake_bin, scene):
     priority = {}
     for block in re.split(r"\n(?:local)?rule ", text)[1:]:
         rule = block.split(":", 1)[0]
-        series = re.search(r"wildcards: d=(\d+), N=(\d+), seed=\d+", block)
-        if rule in ("packings", "rigidity", "forcevolume", "localpressure"):
+        if rule in cluster.SERIES_STAGES:
+            series = re.search(r"wildcards: d=(\d+), N=(\d+), seed=\d+", block)
             value = re.search(r"priority: ([\d.]+)", block)
             assert value, f"a {rule} job without a priority"
             system = (int(series.group(1)), int(series.group(2)))
