@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import re
 import shutil
@@ -308,6 +307,39 @@ def _stop_cluster(state: Path) -> None:
 def _snakemake(
     cwd: Path, env: dict, configfile: Path, *args, slurm: bool, timeout: int = RUN_TIMEOUT
 ):
+    cmd = _snakemake_command(configfile, *args, slurm=slurm, timeout=timeout)
+    return _run(cmd, cwd=cwd, env=env, timeout=timeout + 60)
+
+
+class _Background:
+    """A local snakemake run started beside a SLURM one: the local reference of a
+    comparison needs no cluster, and the SLURM run leaves cores idle while it submits
+    and polls, so the two overlap instead of running one after the other."""
+
+    def __init__(self, cwd: Path, env: dict, configfile: Path, *args, timeout=RUN_TIMEOUT):
+        self.cmd = _snakemake_command(configfile, *args, slurm=False, timeout=timeout)
+        self.timeout = timeout + 60
+        self.out, self.err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+        self.proc = subprocess.Popen(
+            self.cmd, cwd=cwd, env=env, stdout=self.out, stderr=self.err, text=True
+        )
+
+    def result(self) -> subprocess.CompletedProcess:
+        try:
+            code = self.proc.wait(timeout=self.timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        texts = []
+        for handle in (self.out, self.err):
+            handle.seek(0)
+            texts.append(handle.read())
+            handle.close()
+        return subprocess.CompletedProcess(self.cmd, code, *texts)
+
+
+def _snakemake_command(configfile: Path, *args, slurm: bool, timeout: int) -> list[str]:
     cmd = [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "--configfile", str(configfile)]
     if slurm:
         cmd = [
@@ -326,7 +358,7 @@ def _snakemake(
         ]
     else:
         cmd += ["--cores", "2"]
-    return _run([*cmd, *args], cwd=cwd, env=env, timeout=timeout + 60)
+    return [*cmd, *args]
 
 
 def _slurm_jobs(env: dict) -> list[tuple[str, str, str]]:
@@ -365,7 +397,7 @@ def slurm_cluster():
 def _job_env(cluster_env: dict, tmp_path: Path) -> dict:
     env = dict(cluster_env)
     # One compile cache for every run of a test (`make test` sets one for the whole
-    # suite), warmed by the local runs before the SLURM jobs read it.
+    # suite, warmed by the tests before), which the local and the SLURM runs share.
     env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))
     return env
 
@@ -386,11 +418,12 @@ def _check_ci_scene(tmp_path: Path, env: dict) -> None:
     local, remote = tmp_path / "local", tmp_path / "slurm"
     local.mkdir()
     remote.mkdir()
-    run = _snakemake(local, env, ci, slurm=False)
-    assert run.returncode == 0, "local run of configs/ci.yaml failed\n" + _tail(run)
+    reference = _Background(local, env, ci)
     # No retries here: a job of the tiny scene that fails once fails again, and the
     # count of submissions below must be one per job.
     run = _snakemake(remote, env, ci, "--retries", "0", slurm=True)
+    done = reference.result()
+    assert done.returncode == 0, "local run of configs/ci.yaml failed\n" + _tail(done)
     assert run.returncode == 0, "configs/ci.yaml on SLURM failed\n" + _tail(run)
     text = run.stdout + run.stderr
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", text)
@@ -499,6 +532,9 @@ def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path
     _check_walltime_resume(tmp_path, _job_env(slurm_cluster, tmp_path))
 
 
+RETRIES_PAST_THE_WALLTIME = 12
+
+
 def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     scene = yaml.safe_load((REPO / "configs/ci.yaml").read_text())
     scene["seeds"] = [0]
@@ -514,13 +550,10 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     reference, remote = tmp_path / "walltime_local", tmp_path / "walltime_slurm"
     reference.mkdir()
     remote.mkdir()
-    run = _snakemake(reference, env, config, target, slurm=False, timeout=2 * RUN_TIMEOUT)
-    assert run.returncode == 0, "uninterrupted local ladder failed\n" + _tail(run)
-    with h5py.File(reference / target) as f:
-        wall = float(np.sum(f["table"]["seconds"]))  # SLURM limits wall time
-    assert wall > 60, f"the ladder took {wall:.0f} s: too short to outlast a 1-minute limit"
-    retries = int(math.ceil(wall / 20)) + 2  # each attempt keeps at least ~20 s of steps
+    local = _Background(reference, env, config, target, timeout=2 * RUN_TIMEOUT)
     earlier = {j[0] for j in _slurm_jobs(env)}  # the cluster may have run another test's jobs
+    # ~90 s of steps alone, more beside the local run; each attempt keeps at least ~20 s
+    retries = RETRIES_PAST_THE_WALLTIME
     run = _snakemake(
         remote,
         env,
@@ -534,6 +567,11 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
         timeout=4 * RUN_TIMEOUT,
     )
     text = run.stdout + run.stderr
+    done = local.result()
+    assert done.returncode == 0, "uninterrupted local ladder failed\n" + _tail(done)
+    with h5py.File(reference / target) as f:
+        wall = float(np.sum(f["table"]["seconds"]))  # SLURM limits wall time
+    assert wall > 60, f"the ladder took {wall:.0f} s: too short to outlast a 1-minute limit"
     assert run.returncode == 0, "the ladder did not end through its retries\n" + _tail(run)
     states = [j[1] for j in _slurm_jobs(env) if "rule_packings" in j[2] and j[0] not in earlier]
     assert states.count("TIMEOUT") >= 1 and len(states) >= 2, (states, text[-3000:])

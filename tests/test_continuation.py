@@ -6,7 +6,7 @@ and a low end that double-double positions cannot resolve refused."""
 import numpy as np
 import pytest
 
-from jamming.packings import ladder
+from jamming.packings import continuation, ladder
 from jamming.packings.contacts import count_contacts, shrink_to_delta_z
 from jamming.packings.continuation import linear_response
 from jamming.packings.ladder import LadderSettings, run_ladder
@@ -218,3 +218,44 @@ def test_a_rattler_the_prediction_pushes_into_others_is_put_just_out_of_contact(
     # nothing to clear: the packing comes back as it was
     same_hi, same_lo = _clear_rattlers(hi2, lo2 * 0, np.ones(3) * 0.5, box, r2, 0.1, 0.0)
     assert np.array_equal(same_hi, hi2) and np.all(same_lo == 0)
+
+
+def test_after_a_fire_relaxation_the_next_trial_predicts_from_the_relaxed_packing(
+    test_data, monkeypatch
+):
+    """d = 5, N = 144, seed 0, k = -3 -> -4 at 20 per decade (P = 7.1e-3): the step
+    rearranges (its first prediction meets an indefinite network), FIRE relaxes it to a
+    packing off the target, and the trials after that start from that packing's own
+    linear response, as a step from it would: no second relaxation, the target reached.
+    """
+    data = np.load(test_data / "ladder_d5_N144_seed0_k-3.npz")
+    previous = {key: data[key] for key in ("positions", "positions_lo", "diameters")}
+    previous.update({key: float(data[key]) for key in ("box_length", "phi", "P", "dP_dphi")})
+    before = {"phi": float(data["before_phi"]), "P": float(data["before_P"])}
+    settings = LadderSettings.from_config(
+        d=5, N=144, seed=0, P_start=1e-2, P_max=3.2e-1, P_min=1e-8, n_per_decade=20
+    )
+    responses, relaxations = [], []
+    real_response, real_minimize = continuation.linear_response, continuation.minimize
+
+    def recording_response(*args, **kwargs):
+        responses.append(real_response(*args, **kwargs))
+        return responses[-1]
+
+    def recording_minimize(*args, **kwargs):
+        relaxations.append(real_minimize(*args, **kwargs))
+        return relaxations[-1]
+
+    monkeypatch.setattr(continuation, "linear_response", recording_response)
+    monkeypatch.setattr(continuation, "minimize", recording_minimize)
+    step = ladder.next_step(settings, previous, before, -4)
+    P_target = settings.pressure(-4)
+    assert abs(step["P"] / P_target - 1) <= settings.P_tolerance
+    assert step["residual"] <= settings.residual_tolerance
+    assert step["fire_fallback"] == len(relaxations) == 1 and step["adjustments"] >= 2
+    # responses: the previous packing's (recomputed), the relaxed packing's, the result's
+    assert len(responses) == 3
+    relaxed = relaxations[0]
+    np.testing.assert_array_equal(responses[1].hi, relaxed.positions)
+    assert abs(responses[1].P / P_target - 1) > settings.P_tolerance
+    assert responses[1].is_minimum and responses[-1].is_minimum

@@ -9,13 +9,22 @@ of that series were such saddles.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
+from scipy.sparse import diags
 
 from jamming.packings.contacts import count_contacts
 from jamming.packings.continuation import linear_response
 from jamming.packings.minimize import MinimizeResult
-from jamming.packings.newton import network_hessian, network_state
+from jamming.packings.newton import (
+    _pcg,
+    network_hessian,
+    network_state,
+    newton_polish,
+    preconditioned_solve,
+)
 from jamming.packings.saddle import descend, leave_saddles, negative_modes
 from jamming.packings.secant import Trial
 from jamming.packings.settings import LadderSettings
@@ -110,3 +119,53 @@ def test_leave_saddles_keeps_a_minimum_as_it_is(saddle):
     again = leave_saddles(settings, dict(found), float(z["P_target"]), L)
     assert again["saddle_escapes"] == 0 and again["negative_modes"] == 0
     assert again["trial"] is found["trial"]
+
+
+# --- the corrector's early exit on an indefinite network -------------------------------
+
+
+def _polish_saddle(saddle, **workspace):
+    z, D, L, _ = saddle
+    # a tolerance below the saddle's residual (4e-15 in extended precision), so that
+    # Newton has to iterate
+    hi, lo, state, its, ok = newton_polish(
+        z["positions"], z["positions_lo"], D, L, 1e-18, 10, 20, SKIN, 0.0, workspace
+    )  # fmt: skip
+    return hi, its, ok, workspace
+
+
+def test_newton_gives_up_at_a_negative_pivot_when_asked(saddle):
+    z = saddle[0]
+    hi, its, ok, workspace = _polish_saddle(saddle, stop_if_indefinite=True)
+    assert not ok and workspace["failure"] == "indefinite"
+    assert workspace["factorizations"] == 1 and workspace["indefinite"] == 1
+    assert its == 0
+    np.testing.assert_array_equal(hi, z["positions"])
+    # without the flag the same start takes Newton steps on the saddle's network
+    _, its, _, workspace = _polish_saddle(saddle)
+    assert workspace.get("failure") != "indefinite" and its >= 1
+
+
+def test_newton_gives_up_when_cg_meets_negative_curvature(saddle):
+    """Preconditioned by the saddle's own (indefinite) factorisation, CG meets a direction
+    of negative curvature: no factorisation is made, no step taken."""
+    z, _, _, response = saddle
+    hi, its, ok, workspace = _polish_saddle(
+        saddle, stop_if_indefinite=True, preconditioner=response.factor
+    )
+    assert not ok and workspace["failure"] == "indefinite"
+    assert workspace["factorizations"] == 0 and its == 0
+    np.testing.assert_array_equal(hi, z["positions"])
+
+
+def test_cg_reports_negative_curvature_and_converges_on_a_positive_matrix():
+    identity = SimpleNamespace(dofs=np.arange(3), solver=SimpleNamespace(solve=lambda r: r))
+    dofs = np.arange(3)
+    rhs = np.array([0.0, 1.0, 0.0])
+    y, its, converged, negative = _pcg(diags([1.0, -1.0, 2.0]).tocsr(), dofs, rhs, identity, 1e-8)
+    assert (its, converged, negative) == (1, False, True)
+    assert preconditioned_solve(diags([1.0, -1.0, 2.0]).tocsr(), dofs, rhs, identity)[2] is False
+    rhs = np.array([1.0, 2.0, 3.0])
+    y, its, converged, negative = _pcg(diags([1.0, 4.0, 2.0]).tocsr(), dofs, rhs, identity, 1e-12)
+    assert converged and not negative
+    np.testing.assert_allclose(y, [1.0, 0.5, 1.5], rtol=1e-12)

@@ -275,7 +275,13 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
     A trial whose Newton corrector fails (the predicted network is not stable: contacts
     the step opened leave a particle to rearrange) is relaxed by FIRE from the
     predicted packing instead, and Newton polishes from there; each such trial counts
-    as a ``fire_fallback``.
+    as a ``fire_fallback``. The corrector gives up at the first sign that the predicted
+    network is indefinite (its Newton would factorise a saddle, and fail). A relaxed
+    packing off the target pressure becomes the base of the next trials with its own
+    linear response: after the rearrangement the tangent, the slope and the
+    factorisation of the packing before it no longer fit (at d = 5, N = 1024, P ~ 1e-2
+    a step opens and closes hundreds of contacts, and with the old ones every later
+    trial met an indefinite network, and a second FIRE relaxation).
     """
     d = settings.d
     options = options_of(settings)
@@ -313,6 +319,7 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
                 "preconditioner": preconditioner,
                 "max_factorizations": CORRECTOR_FACTORIZATIONS,
                 "recycle": True,
+                "stop_if_indefinite": True,
             }
             hi, lo, state, its, ok = newton_polish(
                 hi,
@@ -333,10 +340,11 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
                 break
         if not ok:
             fallbacks += 1
+            # FIRE moves the particles through the rearrangement: no factorisation made
+            # before it fits the packing it ends in, so its Newton polish starts afresh
+            # (and recycles its own first factorisation)
             try:
-                relaxed = minimize(
-                    hi, D, L, fire_first, positions_lo=lo, preconditioner=preconditioner
-                )
+                relaxed = minimize(hi, D, L, fire_first, positions_lo=lo, recycle=True)
             except MinimizationError:
                 return None
             fire_its += relaxed.fire_iterations
@@ -385,12 +393,27 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
                 "factorizations": counts["factorizations"],
                 "response": accepted,
             }
-        # secant in phi from the corrected packing: the slope there from the chord
-        # through the base (2 chord - slope for a quadratic), if it is one of this branch
-        chord = (P - base_P) / (phi - base_phi) if phi != base_phi else slope
-        local = 2.0 * chord - slope
-        if np.isfinite(local) and 0.5 * slope < local < 2.0 * slope:
-            slope = local
+        if not ok:
+            # a new branch: the next trials predict from the relaxed packing's own
+            # linear response, as a step from it would
+            response = linear_response(hi, lo, D, L, skin)
+            counts["factorizations"] += 1
+            if not (response.is_minimum and np.isfinite(response.dP_dphi)):
+                return None
+            if response.dP_dphi > 0:
+                slope = response.dP_dphi
+            preconditioner = response.factor
+            touching = response.state.overlap[response.state.mask]
+            clearance = 0.1 * float(np.median(touching)) if len(touching) else 0.0
+            hi, lo = response.hi, response.lo
+        else:
+            # secant in phi from the corrected packing: the slope there from the chord
+            # through the base (2 chord - slope for a quadratic), if it is one of this
+            # branch
+            chord = (P - base_P) / (phi - base_phi) if phi != base_phi else slope
+            local = 2.0 * chord - slope
+            if np.isfinite(local) and 0.5 * slope < local < 2.0 * slope:
+                slope = local
         base_hi, base_lo, base_D, base_phi, base_P = hi, lo, D, phi, P
         delta = (P_target - P) / slope
     return None

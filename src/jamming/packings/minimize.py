@@ -153,6 +153,7 @@ def minimize(
     positions_lo=None,
     previous_diameters=None,
     preconditioner=None,
+    recycle: bool | None = None,
 ) -> MinimizeResult:
     """Minimise the energy at fixed diameters and box; raises MinimizationError on failure.
 
@@ -160,6 +161,9 @@ def minimize(
     first network then keeps the contacts that the change of diameters is opening.
     ``preconditioner``: a :class:`jamming.packings.newton.Factor` of a nearby packing;
     Newton then solves by preconditioned CG instead of factorising (where that works).
+    ``recycle``: whether each factorisation preconditions the solves after it (default:
+    where a preconditioner is given; a start far from any factorised packing, a FIRE
+    relaxation through a rearrangement, asks for it with no preconditioner).
     An unjammed result (energy reaches zero) is returned with ``jammed=False``.
     """
     options = MinimizeOptions() if options is None else options
@@ -178,7 +182,7 @@ def minimize(
     workspace = {
         "factorizations": 0,
         "preconditioner": preconditioner,
-        "recycle": preconditioner is not None,
+        "recycle": preconditioner is not None if recycle is None else recycle,
     }
 
     def finish(hi, lo, state, jammed):

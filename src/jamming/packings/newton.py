@@ -297,6 +297,11 @@ def preconditioned_solve(a, dofs, rhs, preconditioner: Factor, rtol: float = PCG
     factorisation of a nearby packing (its dofs mapped onto these; dofs it lacks get
     the inverse diagonal). Returns (y, iterations, converged); not converged also where
     a direction of negative curvature turns up (the matrix is not positive)."""
+    return _pcg(a, dofs, rhs, preconditioner, rtol)[:3]
+
+
+def _pcg(a, dofs, rhs, preconditioner: Factor, rtol: float):
+    """:func:`preconditioned_solve`, plus whether it stopped at negative curvature."""
     n_full = int(max(dofs.max(), preconditioner.dofs.max())) + 1 if len(dofs) else 0
     where = np.full(n_full, -1)
     where[dofs] = np.arange(len(dofs))
@@ -324,17 +329,17 @@ def preconditioned_solve(a, dofs, rhs, preconditioner: Factor, rtol: float = PCG
         ap = a @ p
         curvature = float(p @ ap)
         if not curvature > 0:
-            return y, it, False
+            return y, it, False, True
         alpha = rz / curvature
         y += alpha * p
         r -= alpha * ap
         if float(np.linalg.norm(r)) <= target:
-            return y, it, True
+            return y, it, True, False
         z = apply(r)
         rz_new = float(r @ z)
         p = z + (rz_new / rz) * p
         rz = rz_new
-    return y, PCG_MAX_ITERATIONS, False
+    return y, PCG_MAX_ITERATIONS, False, False
 
 
 def newton_polish(
@@ -362,7 +367,11 @@ def newton_polish(
     nearby packing, any dofs) makes the solves preconditioned CG until that fails;
     ``"factorizations"`` and ``"pcg_iterations"`` count the work, and Newton gives up
     rather than factorise past ``"max_factorizations"`` (if given). With ``"recycle"``
-    set, each new factorisation becomes the preconditioner of the solves after it.
+    set, each new factorisation becomes the preconditioner of the solves after it. With
+    ``"stop_if_indefinite"`` set, Newton gives up (``"indefinite"``) as soon as the
+    network's Hessian shows a direction of negative curvature (in CG or as a negative
+    pivot): a predicted packing on such a network is no minimum's neighbour, and every
+    further factorisation there is wasted (a corrector's early exit).
 
     Diagnostics (why a step fell back to FIRE): on failure ``"failure"`` names the
     reason (``"iterations"``, ``"factorizations"``, ``"line search"``, ``"contact
@@ -405,8 +414,11 @@ def newton_polish(
         if not reused and preconditioner is not None and pcg_works:
             a, dofs = network_hessian(hi, diameters, box_length, network)
             rhs = network.forces.reshape(-1)[dofs].astype(np.float64)
-            y, its, pcg_works = preconditioned_solve(a, dofs, rhs, preconditioner)
+            y, its, pcg_works, negative = _pcg(a, dofs, rhs, preconditioner, PCG_RTOL)
             workspace["pcg_iterations"] += its
+            if negative and workspace.get("stop_if_indefinite"):
+                workspace["failure"] = "indefinite"
+                return hi, lo, true, iterations, False
             if pcg_works:
                 dx = np.zeros(hi.size)
                 dx[dofs] = y
@@ -421,6 +433,9 @@ def newton_polish(
                 workspace["factorizations"] += 1
                 if factor.negative:  # diagnostics: an indefinite network (a saddle)
                     workspace["indefinite"] = workspace.get("indefinite", 0) + 1
+                    if workspace.get("stop_if_indefinite"):
+                        workspace["failure"] = "indefinite"
+                        return hi, lo, true, iterations, False
             except (RuntimeError, ValueError):  # singular factor
                 workspace["failure"] = "singular"
                 return hi, lo, true, iterations, False
