@@ -39,6 +39,12 @@ rigidity:
   # The SSS basis only where the force volume uses it (max_delta_z above); the counting
   # check runs at every step.
   sss_max_delta_z: 16
+angoricity:
+  # At 20 steps per decade the local pressures of the top rungs (P ~ 0.3) can fail to
+  # overlap in d = 5, N = 144 (m = 20: a run at 174019b stopped at P = 0.28..0.32, the
+  # run before it did not): the variance estimator bridges such a pair, recorded in the
+  # curve's step_method, as in the medium scene.
+  bridge_gaps: true
 figures:
   main_system: {d: 3, N: 256}
 thinning:

@@ -369,7 +369,9 @@ properties:
           A pair of neighbouring steps whose local pressures do not overlap stops the
           stage with an error naming both pressures (false), or is bridged by the variance
           estimator, which needs no overlap, and recorded as such in the curve (step_method)
-          and the fit note (true). Only for ladders too coarse for their clusters (ci).
+          and the fit note (true). For ladders too coarse for their clusters: the ci
+          scene's 5 steps per decade, and the top rungs (P ~ 0.3) of the default and
+          medium scenes' 20, where the distributions narrow.
   scaling:
     type: object
     additionalProperties: false
