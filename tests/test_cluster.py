@@ -532,6 +532,8 @@ def test_a_ladder_longer_than_its_walltime_ends_through_its_checkpoints(tmp_path
     _check_walltime_resume(tmp_path, _job_env(slurm_cluster, tmp_path))
 
 
+# the walltime ladder takes ~90 s of steps alone, more beside its local reference, and
+# each one-minute attempt keeps at least ~20 s of them
 RETRIES_PAST_THE_WALLTIME = 12
 
 
@@ -552,8 +554,6 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
     remote.mkdir()
     local = _Background(reference, env, config, target, timeout=2 * RUN_TIMEOUT)
     earlier = {j[0] for j in _slurm_jobs(env)}  # the cluster may have run another test's jobs
-    # ~90 s of steps alone, more beside the local run; each attempt keeps at least ~20 s
-    retries = RETRIES_PAST_THE_WALLTIME
     run = _snakemake(
         remote,
         env,
@@ -562,7 +562,7 @@ def _check_walltime_resume(tmp_path: Path, env: dict) -> None:
         "--set-resources",
         "packings:runtime=1",
         "--retries",
-        str(retries),
+        str(RETRIES_PAST_THE_WALLTIME),
         slurm=True,
         timeout=4 * RUN_TIMEOUT,
     )

@@ -19,7 +19,6 @@ from jamming.packings.contacts import count_contacts
 from jamming.packings.continuation import linear_response
 from jamming.packings.minimize import MinimizeResult
 from jamming.packings.newton import (
-    _pcg,
     network_hessian,
     network_state,
     newton_polish,
@@ -162,10 +161,11 @@ def test_cg_reports_negative_curvature_and_converges_on_a_positive_matrix():
     identity = SimpleNamespace(dofs=np.arange(3), solver=SimpleNamespace(solve=lambda r: r))
     dofs = np.arange(3)
     rhs = np.array([0.0, 1.0, 0.0])
-    y, its, converged, negative = _pcg(diags([1.0, -1.0, 2.0]).tocsr(), dofs, rhs, identity, 1e-8)
+    indefinite = diags([1.0, -1.0, 2.0]).tocsr()
+    y, its, converged, negative = preconditioned_solve(indefinite, dofs, rhs, identity, 1e-8)
     assert (its, converged, negative) == (1, False, True)
-    assert preconditioned_solve(diags([1.0, -1.0, 2.0]).tocsr(), dofs, rhs, identity)[2] is False
     rhs = np.array([1.0, 2.0, 3.0])
-    y, its, converged, negative = _pcg(diags([1.0, 4.0, 2.0]).tocsr(), dofs, rhs, identity, 1e-12)
+    positive = diags([1.0, 4.0, 2.0]).tocsr()
+    y, its, converged, negative = preconditioned_solve(positive, dofs, rhs, identity, 1e-12)
     assert converged and not negative
     np.testing.assert_allclose(y, [1.0, 0.5, 1.5], rtol=1e-12)

@@ -269,6 +269,13 @@ def _position_curvature(settings, response, previous, before, L):
     return bend
 
 
+def _clearance(response) -> float:
+    """How far (relative) a rattler pushed by the prediction is put out of contact: far
+    below the stable contacts' overlaps, far above the positions' resolution."""
+    touching = response.state.overlap[response.state.mask]
+    return 0.1 * float(np.median(touching)) if len(touching) else 0.0
+
+
 def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts, bend=None):
     """Predictor-corrector trials on the branch of ``response``; None where one fails.
 
@@ -286,10 +293,7 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
     d = settings.d
     options = options_of(settings)
     fire_first = dataclasses.replace(options, newton_first_below=0.0)
-    # a rattler pushed by the prediction is put this far (relative) out of contact: far
-    # below the stable contacts' overlaps, far above the positions' resolution
-    touching = response.state.overlap[response.state.mask]
-    clearance = 0.1 * float(np.median(touching)) if len(touching) else 0.0
+    clearance = _clearance(response)
     base_hi, base_lo = response.hi, response.lo
     base_D, base_phi, base_P = D0, response.phi, response.P
     delta = _phi_step(P_target - base_P, slope, curvature)
@@ -403,8 +407,7 @@ def _correct(settings, response, D0, L, skin, P_target, slope, curvature, counts
             if response.dP_dphi > 0:
                 slope = response.dP_dphi
             preconditioner = response.factor
-            touching = response.state.overlap[response.state.mask]
-            clearance = 0.1 * float(np.median(touching)) if len(touching) else 0.0
+            clearance = _clearance(response)
             hi, lo = response.hi, response.lo
         else:
             # secant in phi from the corrected packing: the slope there from the chord

@@ -295,13 +295,9 @@ PCG_MAX_ITERATIONS = 30  # beyond this the preconditioner is too far off: factor
 def preconditioned_solve(a, dofs, rhs, preconditioner: Factor, rtol: float = PCG_RTOL):
     """Solve a y = rhs (on ``dofs``) by conjugate gradients preconditioned with the
     factorisation of a nearby packing (its dofs mapped onto these; dofs it lacks get
-    the inverse diagonal). Returns (y, iterations, converged); not converged also where
-    a direction of negative curvature turns up (the matrix is not positive)."""
-    return _pcg(a, dofs, rhs, preconditioner, rtol)[:3]
-
-
-def _pcg(a, dofs, rhs, preconditioner: Factor, rtol: float):
-    """:func:`preconditioned_solve`, plus whether it stopped at negative curvature."""
+    the inverse diagonal). Returns (y, iterations, converged, negative): not converged
+    also where a direction of negative curvature turns up (``negative``: the matrix is
+    not positive)."""
     n_full = int(max(dofs.max(), preconditioner.dofs.max())) + 1 if len(dofs) else 0
     where = np.full(n_full, -1)
     where[dofs] = np.arange(len(dofs))
@@ -414,7 +410,7 @@ def newton_polish(
         if not reused and preconditioner is not None and pcg_works:
             a, dofs = network_hessian(hi, diameters, box_length, network)
             rhs = network.forces.reshape(-1)[dofs].astype(np.float64)
-            y, its, pcg_works, negative = _pcg(a, dofs, rhs, preconditioner, PCG_RTOL)
+            y, its, pcg_works, negative = preconditioned_solve(a, dofs, rhs, preconditioner)
             workspace["pcg_iterations"] += its
             if negative and workspace.get("stop_if_indefinite"):
                 workspace["failure"] = "indefinite"
